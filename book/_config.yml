@@ -1,0 +1,24 @@
+title: lampreyib
+author: the lampreyib developers
+copyright: "2026"
+only_build_toc_files: true
+exclude_patterns: ["_build", "**.ipynb_checkpoints"]
+
+execute:
+  execute_notebooks: force
+  timeout: 1200
+  allow_errors: false
+  stderr_output: remove-warn
+
+parse:
+  myst_enable_extensions: [dollarmath, amsmath, colon_fence, deflist]
+
+html:
+  use_repository_button: false
+  use_issues_button: false
+  use_edit_page_button: false
+
+sphinx:
+  config:
+    suppress_warnings: ["mystnb.unknown_mime_type"]
+    html_show_sourcelink: false

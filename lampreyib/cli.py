@@ -1,0 +1,66 @@
+"""The `lampreyib` console command (also `python -m lampreyib`).
+
+Each subcommand lives in the module that owns its physics; this file only wires them.
+A module that provides a subcommand exposes ``add_arguments(parser)`` and ``main(args) -> int``.
+Errors that come from bad input (:class:`lampreyib.errors.LampreyError`, ``FileNotFoundError``)
+are printed as one line on stderr with exit status 2.
+"""
+import argparse
+import importlib
+import sys
+
+from .errors import LampreyError
+
+# (command, module, help); a module may define sub-subcommands itself.
+_COMMANDS = [
+    ("muscle", "lampreyib.muscle_cli", "the single-segment muscle model: Fig. 4, the fit, energetics"),
+    ("validate", "lampreyib.validate", "validation cases of the fluid/IB solver (Taylor-Green, membrane, cylinder)"),
+    ("bench", "lampreyib.bench", "benchmarks: measured timings and ratios (muscle, fluid)"),
+    ("book", "lampreyib.bookbuild", "build the Jupyter Book"),
+]
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="lampreyib",
+        description="lampreyib: coupled muscle-body-fluid lamprey swimmer (Hamlet, Fauci & Tytell 2015).",
+    )
+    from . import __version__
+
+    parser.add_argument("--version", action="version", version=f"lampreyib {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, modname, help_ in _COMMANDS:
+        p = sub.add_parser(name, help=help_, description=help_)
+        try:
+            mod = importlib.import_module(modname)
+        except ImportError as exc:  # a kernel not built, or a module not present in this install
+            p.set_defaults(_func=lambda args, exc=exc, name=name: _unavailable(name, exc))
+            continue
+        mod.add_arguments(p)
+        p.set_defaults(_func=mod.main)
+    return parser
+
+
+def _unavailable(name, exc):
+    print(f"lampreyib {name}: not available in this install ({exc})", file=sys.stderr)
+    return 2
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_func", None):
+        parser.print_help()
+        return 0
+    try:
+        return int(args._func(args) or 0)
+    except (LampreyError, FileNotFoundError) as exc:
+        print(f"lampreyib: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("lampreyib: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

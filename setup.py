@@ -1,0 +1,43 @@
+"""Build script: every Cython source ext/NAME.pyx becomes the extension module lampreyib._NAME.
+
+The kernels use typed memoryviews only (no NumPy C API), so no NumPy headers are needed at
+build time. C helper files named ext/NAME_c.c are compiled into the module of the same NAME.
+"""
+import glob
+import os
+
+from setuptools import Extension, setup
+from Cython.Build import cythonize
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def extensions():
+    exts = []
+    for pyx in sorted(glob.glob(os.path.join("ext", "*.pyx"))):
+        name = os.path.splitext(os.path.basename(pyx))[0]
+        sources = [pyx]
+        helper = os.path.join("ext", name + "_c.c")
+        if os.path.exists(helper):
+            sources.append(helper)
+        exts.append(
+            Extension(
+                "lampreyib._" + name,
+                sources,
+                include_dirs=["ext"],
+                extra_compile_args=["-O3", "-fno-math-errno"],
+            )
+        )
+    return cythonize(
+        exts,
+        language_level=3,
+        compiler_directives={
+            "boundscheck": False,
+            "wraparound": False,
+            "cdivision": True,
+            "initializedcheck": False,
+        },
+    )
+
+
+setup(ext_modules=extensions())
