@@ -14,8 +14,12 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 def extensions():
     exts = []
+    # LAMPREYIB_ONLY=muscle,ib builds a subset (for kernel development); default: all.
+    only = {s for s in os.environ.get("LAMPREYIB_ONLY", "").split(",") if s}
     for pyx in sorted(glob.glob(os.path.join("ext", "*.pyx"))):
         name = os.path.splitext(os.path.basename(pyx))[0]
+        if only and name not in only:
+            continue
         sources = [pyx]
         helper = os.path.join("ext", name + "_c.c")
         if os.path.exists(helper):
