@@ -1,0 +1,396 @@
+"""Incompressible Navier-Stokes on a periodic, uniform MAC grid (the Eulerian half of the IB solver).
+
+Equations (ρ, μ constant, ν = μ/ρ, f a body force density)::
+
+    ρ (∂u/∂t + ∇·(u u)) = −∇p + μ Δu + f,      ∇·u = 0,
+
+on the periodic rectangle [0, Lx) × [0, Ly) (outer boundary conditions: periodic in x and y;
+a non-periodic inflow is imitated with a fringe/sponge body force, see
+:func:`fringe_force`).
+
+Discretisation
+--------------
+* MAC staggered grid, square cells of side h, arrays of shape (ny, nx) indexed [j, i]:
+  u[j, i] at (i h, (j+½) h), v[j, i] at ((i+½) h, j h), pressure at ((i+½) h, (j+½) h).
+* Advection in conservative flux form ∇·(u u) with the face value of the transported
+  component from an upwind-biased κ-scheme (van Leer's κ family):
+  q_face = ½(q0 + q1) − ck · (upwind second difference), ck = (1 − κ)/4.
+  The default κ = 1/3 (ck = 1/6) is the third-order upwind-biased scheme: its leading error
+  is a fourth-derivative dissipation ∝ |a| h³, which damps the grid-scale (2h) modes that a
+  centred scheme (κ = 1, ck = 0) leaves undamped at cell Reynolds numbers ≫ 2.
+  κ = 0 is Fromm's scheme, κ = −1 second-order upwind.
+* Time: Adams–Bashforth 2 for advection (variable-step coefficients; forward Euler on the
+  first step), Crank–Nicolson for viscosity, pressure by exact projection. The Helmholtz
+  solve and the projection are done together in Fourier space with the symbols of the MAC
+  operators, so the new velocity is discretely divergence-free (D u = 0 with the MAC
+  divergence) to round-off. Second order in space and time.
+* Cost: one rfft2 and one irfft2 per velocity component per step (scipy.fft, one worker).
+
+The hot loops are Cython (``lampreyib._fluid``); :func:`explicit_rhs_numpy` and
+:func:`spectral_solve_numpy` are the NumPy reference of the same step
+(``FluidSolver(..., backend="numpy")``).
+"""
+import numpy as np
+import scipy.fft as sfft
+
+from .errors import LampreyError
+
+try:
+    from . import _fluid
+except ImportError:  # pragma: no cover - kernels not built
+    _fluid = None
+
+__all__ = [
+    "Grid",
+    "FluidSolver",
+    "explicit_rhs_numpy",
+    "spectral_solve_numpy",
+    "divergence",
+    "vorticity",
+    "taylor_green",
+    "fringe_force",
+    "fft_floor",
+]
+
+
+class Grid:
+    """A periodic uniform MAC grid: nx × ny square cells of side h, domain [0, nx h) × [0, ny h)
+    shifted by `origin`. Arrays are (ny, nx), indexed [j, i]."""
+
+    def __init__(self, nx, ny, h, origin=(0.0, 0.0)):
+        nx, ny = int(nx), int(ny)
+        if nx < 4 or ny < 4:
+            raise LampreyError(f"grid too small: nx = {nx}, ny = {ny} (need at least 4 × 4 cells)")
+        if not (h > 0 and np.isfinite(h)):
+            raise LampreyError(f"grid spacing h must be positive and finite, got {h!r}")
+        self.nx, self.ny, self.h = nx, ny, float(h)
+        self.origin = (float(origin[0]), float(origin[1]))
+        kx = 2 * np.pi * np.arange(nx // 2 + 1) / nx
+        ky = 2 * np.pi * np.fft.fftfreq(ny)
+        # symbols of the forward differences (q[i+1] - q[i]) / h in the rfft2 layout
+        self.ax = np.ascontiguousarray((np.exp(1j * kx) - 1.0) / self.h)
+        self.ay = np.ascontiguousarray((np.exp(1j * ky) - 1.0) / self.h)
+
+    @property
+    def shape(self):
+        return (self.ny, self.nx)
+
+    @property
+    def Lx(self):
+        return self.nx * self.h
+
+    @property
+    def Ly(self):
+        return self.ny * self.h
+
+    def coords(self, where):
+        """Coordinates (X, Y) of shape (ny, nx) of the 'u', 'v', 'p' (cell centre) or 'c'
+        (corner, where the vorticity lives) points."""
+        off = {"u": (0.0, 0.5), "v": (0.5, 0.0), "p": (0.5, 0.5), "c": (0.0, 0.0)}[where]
+        x = self.origin[0] + (np.arange(self.nx) + off[0]) * self.h
+        y = self.origin[1] + (np.arange(self.ny) + off[1]) * self.h
+        return np.meshgrid(x, y)
+
+    def config(self):
+        return {"nx": self.nx, "ny": self.ny, "h": self.h, "origin": list(self.origin)}
+
+    def __repr__(self):
+        return f"Grid(nx={self.nx}, ny={self.ny}, h={self.h:.6g}, Lx={self.Lx:.6g}, Ly={self.Ly:.6g})"
+
+
+# ----------------------------------------------------------------------------------------
+# NumPy reference of the step
+# ----------------------------------------------------------------------------------------
+
+
+def _sh(q, di=0, dj=0):
+    """q[j + dj, i + di] with periodic wrap."""
+    return np.roll(q, (-dj, -di), axis=(0, 1))
+
+
+def _face_np(a, qm, q0, q1, q2, ck):
+    c = 0.5 * (q0 + q1)
+    cl = qm - 2.0 * q0 + q1
+    cr = q0 - 2.0 * q1 + q2
+    ap = 0.5 * (a + np.abs(a))
+    am = 0.5 * (a - np.abs(a))
+    return a * c - ck * (ap * cl + am * cr)
+
+
+def advection_numpy(u, v, h, ck=1.0 / 6.0):
+    """N = ∇·(u u) at the u and v points (conservative flux form, κ-scheme face values)."""
+    fx = _face_np(0.5 * (u + _sh(u, 1)), _sh(u, -1), u, _sh(u, 1), _sh(u, 2), ck)
+    vc = _sh(v, 0, 1)
+    fy = _face_np(0.5 * (_sh(vc, -1) + vc), _sh(u, 0, -1), u, _sh(u, 0, 1), _sh(u, 0, 2), ck)
+    nu = (fx - _sh(fx, -1) + fy - _sh(fy, 0, -1)) / h
+    gx = _face_np(0.5 * (_sh(u, 0, -1) + u), _sh(v, -2), _sh(v, -1), v, _sh(v, 1), ck)
+    gy = _face_np(0.5 * (v + _sh(v, 0, 1)), _sh(v, 0, -1), v, _sh(v, 0, 1), _sh(v, 0, 2), ck)
+    nv = (_sh(gx, 1) - gx + gy - _sh(gy, 0, -1)) / h
+    return nu, nv
+
+
+def laplacian(q, h):
+    """Five-point Laplacian (periodic)."""
+    return (_sh(q, -1) + _sh(q, 1) + _sh(q, 0, -1) + _sh(q, 0, 1) - 4.0 * q) / (h * h)
+
+
+def explicit_rhs_numpy(u, v, nu_old, nv_old, fu, fv, h, dt, nu, inv_rho, c_new, c_old, ck):
+    """NumPy reference of ``_fluid.explicit_rhs``: returns (ru, rv, N_u, N_v, umax, vmax, finite)
+    with r = u/dt + (ν/2) L u − (c_new N + c_old N_old) + f/ρ."""
+    n_u, n_v = advection_numpy(u, v, h, ck)
+    ru = u / dt + 0.5 * nu * laplacian(u, h) - (c_new * n_u + c_old * nu_old)
+    rv = v / dt + 0.5 * nu * laplacian(v, h) - (c_new * n_v + c_old * nv_old)
+    if fu is not None:
+        ru += fu * inv_rho
+        rv += fv * inv_rho
+    finite = bool(np.isfinite(u).all() and np.isfinite(v).all())
+    return ru, rv, n_u, n_v, float(np.abs(u).max()), float(np.abs(v).max()), finite
+
+
+def spectral_solve_numpy(uh, vh, ax, ay, idt, hnu):
+    """NumPy reference of ``_fluid.spectral_solve`` (returns new arrays)."""
+    a = ax[None, :]
+    b = ay[:, None]
+    lsym = -(np.abs(a) ** 2 + np.abs(b) ** 2)
+    s = 1.0 / (idt - hnu * lsym)
+    uh = uh * s
+    vh = vh * s
+    with np.errstate(divide="ignore", invalid="ignore"):
+        phi = np.where(lsym != 0.0, (a * uh + b * vh) / lsym, 0.0)
+    return uh + np.conj(a) * phi, vh + np.conj(b) * phi
+
+
+# ----------------------------------------------------------------------------------------
+# diagnostics
+# ----------------------------------------------------------------------------------------
+
+
+def divergence(u, v, h):
+    """MAC divergence at the cell centres: (u[j,i+1] − u[j,i] + v[j+1,i] − v[j,i]) / h."""
+    return (_sh(u, 1) - u + _sh(v, 0, 1) - v) / h
+
+
+def vorticity(u, v, h):
+    """ω = ∂v/∂x − ∂u/∂y at the cell corners (i h, j h)."""
+    return (v - _sh(v, -1)) / h - (u - _sh(u, 0, -1)) / h
+
+
+def taylor_green(grid, t, nu, U=1.0, U0=0.0, V0=0.0, m=1):
+    """Exact translating Taylor-Green vortex on the MAC grid: with k = 2π m / Lx (Lx = Ly
+    required), u = U0 − U cos k(x−U0 t) sin k(y−V0 t) e^{−2νk²t},
+    v = V0 + U sin k(x−U0 t) cos k(y−V0 t) e^{−2νk²t}."""
+    if abs(grid.Lx - grid.Ly) > 1e-12 * grid.Lx:
+        raise LampreyError("taylor_green needs a square domain (Lx = Ly)")
+    k = 2 * np.pi * m / grid.Lx
+    F = U * np.exp(-2.0 * nu * k * k * t)
+    xu, yu = grid.coords("u")
+    xv, yv = grid.coords("v")
+    u = U0 - F * np.cos(k * (xu - U0 * t)) * np.sin(k * (yu - V0 * t))
+    v = V0 + F * np.sin(k * (xv - U0 * t)) * np.cos(k * (yv - V0 * t))
+    return u, v
+
+
+def fringe_force(grid, rho, x0, x1, sigma, U=1.0, V=0.0, ramp=None):
+    """A fringe (sponge) that restores the inflow (U, V) in the strip x0 ≤ x < x1 of a
+    periodic channel: returns a function ``add(u, v, fu, fv)`` adding
+    −ρ σ(x) (u − U), −ρ σ(x) (v − V) to the force arrays in place. σ(x) rises smoothly
+    (sin²) from 0 to `sigma` over `ramp` (default a quarter of the strip) at both ends.
+    Explicit: stable for σ dt < 1."""
+    if ramp is None:
+        ramp = 0.25 * (x1 - x0)
+
+    def prof(x):
+        s = np.zeros_like(x)
+        inside = (x >= x0) & (x < x1)
+        d = np.minimum(x - x0, x1 - x)
+        s[inside] = np.where(d[inside] >= ramp, 1.0, np.sin(0.5 * np.pi * d[inside] / ramp) ** 2)
+        return sigma * s
+
+    xu, _ = grid.coords("u")
+    xv, _ = grid.coords("v")
+    cols_u = np.nonzero(prof(xu[0]) > 0)[0]
+    cols_v = np.nonzero(prof(xv[0]) > 0)[0]
+    su = rho * prof(xu[0])[cols_u][None, :]
+    sv = rho * prof(xv[0])[cols_v][None, :]
+
+    def add(u, v, fu, fv):
+        fu[:, cols_u] -= su * (u[:, cols_u] - U)
+        fv[:, cols_v] -= sv * (v[:, cols_v] - V)
+
+    add.sigma_max = float(sigma)
+    add.config = {"x0": float(x0), "x1": float(x1), "sigma": float(sigma), "U": float(U), "V": float(V),
+                  "ramp": float(ramp)}
+    return add
+
+
+# ----------------------------------------------------------------------------------------
+# the solver
+# ----------------------------------------------------------------------------------------
+
+
+class FluidSolver:
+    """The fluid state (u, v and the previous advection term for AB2) on a periodic MAC grid,
+    advanced by :meth:`step`.
+
+    Parameters
+    ----------
+    grid : Grid
+    rho, mu : density and dynamic viscosity (defaults: water in CGS, ρ = 1 g/cm³, μ = 0.01 P)
+    kappa : the κ of the advection scheme (1/3: third-order upwind-biased; 0: Fromm;
+        −1: second-order upwind; 1: centred, not wiggle-free at high cell Re)
+    backend : 'cython' (default) or 'numpy' (the reference)
+    """
+
+    def __init__(self, grid, rho=1.0, mu=0.01, kappa=1.0 / 3.0, backend="cython"):
+        if backend not in ("cython", "numpy"):
+            raise LampreyError(f"backend must be 'cython' or 'numpy', got {backend!r}")
+        if backend == "cython" and _fluid is None:
+            raise LampreyError("the compiled fluid kernel lampreyib._fluid is not built "
+                               "(run: pip install --no-build-isolation -e .)")
+        if not (rho > 0) or not (mu >= 0):
+            raise LampreyError(f"need rho > 0 and mu >= 0, got rho = {rho!r}, mu = {mu!r}")
+        self.grid = grid
+        self.rho = float(rho)
+        self.mu = float(mu)
+        self.nu = self.mu / self.rho
+        self.kappa = float(kappa)
+        self.ck = (1.0 - self.kappa) / 4.0
+        self.backend = backend
+        shp = grid.shape
+        self.u = np.zeros(shp)
+        self.v = np.zeros(shp)
+        self.nu_old = np.zeros(shp)
+        self.nv_old = np.zeros(shp)
+        self._nu_new = np.zeros(shp)
+        self._nv_new = np.zeros(shp)
+        self._ru = np.zeros(shp)
+        self._rv = np.zeros(shp)
+        self._rowbuf = np.zeros(6 * grid.nx)
+        self.dt_old = 0.0  # 0: no previous advection term (first step is forward Euler)
+        self.t = 0.0
+        self.nstep = 0
+        self.last_umax = 0.0
+        self.last_vmax = 0.0
+
+    # -- state ------------------------------------------------------------------------
+    def set_velocity(self, u, v):
+        """Set the velocity (copied). It is not projected; pass a divergence-free field (see
+        :meth:`project`). Resets the AB2 history."""
+        self.u = np.array(u, dtype=float, copy=True).reshape(self.grid.shape)
+        self.v = np.array(v, dtype=float, copy=True).reshape(self.grid.shape)
+        self.dt_old = 0.0
+
+    def project(self):
+        """Project the current velocity onto discretely divergence-free fields (4 FFTs)."""
+        uh = sfft.rfft2(self.u, workers=1)
+        vh = sfft.rfft2(self.v, workers=1)
+        uh, vh = spectral_solve_numpy(uh, vh, self.grid.ax, self.grid.ay, 1.0, 0.0)
+        self.u = sfft.irfft2(uh, s=self.grid.shape, workers=1)
+        self.v = sfft.irfft2(vh, s=self.grid.shape, workers=1)
+
+    def state_dict(self):
+        """The full state as a dict of arrays (copies); :meth:`load_state` restores it exactly."""
+        return {
+            "u": self.u.copy(),
+            "v": self.v.copy(),
+            "nu_old": self.nu_old.copy(),
+            "nv_old": self.nv_old.copy(),
+            "dt_old": np.float64(self.dt_old),
+            "t": np.float64(self.t),
+            "nstep": np.int64(self.nstep),
+            "grid": np.array([self.grid.nx, self.grid.ny, self.grid.h]),
+            "fluid_params": np.array([self.rho, self.mu, self.kappa]),
+        }
+
+    def load_state(self, d):
+        g = np.asarray(d["grid"])
+        if int(g[0]) != self.grid.nx or int(g[1]) != self.grid.ny or float(g[2]) != self.grid.h:
+            raise LampreyError(f"saved fluid state is for a {int(g[0])} × {int(g[1])} grid with h = {float(g[2])}, "
+                               f"this solver has {self.grid.nx} × {self.grid.ny}, h = {self.grid.h}")
+        p = np.asarray(d["fluid_params"])
+        if tuple(float(x) for x in p) != (self.rho, self.mu, self.kappa):
+            raise LampreyError(f"saved fluid state has (rho, mu, kappa) = {tuple(p)}, this solver "
+                               f"{(self.rho, self.mu, self.kappa)}")
+        for k in ("u", "v", "nu_old", "nv_old"):
+            setattr(self, k, np.array(d[k], dtype=float, copy=True).reshape(self.grid.shape))
+        self.dt_old = float(d["dt_old"])
+        self.t = float(d["t"])
+        self.nstep = int(d["nstep"])
+
+    # -- diagnostics ------------------------------------------------------------------
+    def divergence(self):
+        return divergence(self.u, self.v, self.grid.h)
+
+    def vorticity(self):
+        return vorticity(self.u, self.v, self.grid.h)
+
+    def kinetic_energy(self):
+        """½ ρ ∫ |u|² dA (per unit depth)."""
+        return 0.5 * self.rho * float(np.sum(self.u ** 2) + np.sum(self.v ** 2)) * self.grid.h ** 2
+
+    def cfl(self, dt):
+        """Advective CFL number (max|u| + max|v|) dt / h of the current velocity."""
+        return (float(np.abs(self.u).max()) + float(np.abs(self.v).max())) * dt / self.grid.h
+
+    # -- the step ---------------------------------------------------------------------
+    def step(self, dt, fu=None, fv=None):
+        """Advance the velocity by dt with the body force density (fu, fv) (on the u and v
+        points, held constant over the step; None for none). Returns (max|u|, max|v|, finite)
+        of the velocity at the *start* of the step (free by-products of the advection pass)."""
+        dt = float(dt)
+        if self.dt_old > 0.0:
+            r = dt / self.dt_old
+            c_new, c_old = 1.0 + 0.5 * r, -0.5 * r
+        else:
+            c_new, c_old = 1.0, 0.0
+        g = self.grid
+        has_force = fu is not None
+        if self.backend == "cython":
+            if has_force:
+                fu_ = fu
+                fv_ = fv
+            else:
+                fu_ = fv_ = self._ru  # not read
+            umax, vmax, finite = _fluid.explicit_rhs(
+                self.u, self.v, self.nu_old, self.nv_old, fu_, fv_, self._ru, self._rv,
+                self._nu_new, self._nv_new, self._rowbuf, g.h, dt, self.nu, 1.0 / self.rho,
+                c_new, c_old, self.ck, has_force)
+            ru, rv = self._ru, self._rv
+            uh = sfft.rfft2(ru, workers=1)
+            vh = sfft.rfft2(rv, workers=1)
+            _fluid.spectral_solve(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
+            self._nu_new, self.nu_old = self.nu_old, self._nu_new
+            self._nv_new, self.nv_old = self.nv_old, self._nv_new
+        else:
+            ru, rv, n_u, n_v, umax, vmax, finite = explicit_rhs_numpy(
+                self.u, self.v, self.nu_old, self.nv_old, fu, fv, g.h, dt, self.nu, 1.0 / self.rho,
+                c_new, c_old, self.ck)
+            uh = sfft.rfft2(ru, workers=1)
+            vh = sfft.rfft2(rv, workers=1)
+            uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
+            self.nu_old, self.nv_old = n_u, n_v
+        self.u = sfft.irfft2(uh, s=g.shape, workers=1)
+        self.v = sfft.irfft2(vh, s=g.shape, workers=1)
+        self.dt_old = dt
+        self.t += dt
+        self.nstep += 1
+        self.last_umax, self.last_vmax = umax, vmax
+        return umax, vmax, finite
+
+
+def fft_floor(grid, repeat=200):
+    """Time (ms) of the FFTs one fluid step performs (2 rfft2 + 2 irfft2 on (ny, nx) arrays)."""
+    import time
+
+    a = np.random.default_rng(0).standard_normal(grid.shape)
+    b = a.copy()
+    best = np.inf
+    for _ in range(max(3, repeat // 20)):
+        t0 = time.perf_counter()
+        for _ in range(20):
+            ah = sfft.rfft2(a, workers=1)
+            bh = sfft.rfft2(b, workers=1)
+            sfft.irfft2(ah, s=grid.shape, workers=1)
+            sfft.irfft2(bh, s=grid.shape, workers=1)
+        best = min(best, (time.perf_counter() - t0) / 20)
+    return best * 1e3
