@@ -65,8 +65,6 @@ def parse_code(code) -> Code:
         s = s[: -len("sigma")] + "σ"
     if len(s) == 4 and s[3] == "s":
         s = s[:3] + "σ"
-    if len(s) != 4:
-        raise LampreyError(f"unknown swimmer code {raw!r}: expected 4 characters like 'VLWσ' or '000S'")
     for pos, (ch, allowed, what) in enumerate(zip(
             s, ("V0", "L0", "W0", "Sσ0"),
             ("velocity dependence (V or 0)", "length dependence (L or 0)",
@@ -74,6 +72,8 @@ def parse_code(code) -> Code:
         if ch not in allowed:
             raise LampreyError(f"unknown swimmer code {raw!r}: character {pos + 1} is {ch!r}, "
                                f"expected {what}")
+    if len(s) != 4:
+        raise LampreyError(f"unknown swimmer code {raw!r}: expected 4 characters like 'VLWσ' or '000S'")
     return Code(V=s[0] == "V", L=s[1] == "L", W=s[2] == "W", spring=_SPRING_CHARS[s[3]])
 
 
