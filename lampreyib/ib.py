@@ -5,19 +5,18 @@ Reference: C. S. Peskin (2002), "The immersed boundary method", Acta Numerica 11
 The coupling operators of the IB method between a Lagrangian point set X_k (k = 0..N-1) and
 a periodic Eulerian grid of square cells of side h are
 
-    spreading      f(x) = Σ_k F_k δ_h(x − X_k)                    [force density, e.g. dyn/cm²
-                                                                    per unit depth in 2D]
+    spreading      f(x) = Σ_k F_k δ_h(x − X_k)                    [force density, dyn/cm³ in 2D]
     interpolation  U(X_k) = Σ_x u(x) δ_h(x − X_k) h²              [same units as u]
 
 with the tensor-product regularized delta δ_h(x, y) = φ(x/h) φ(y/h) / h² (units 1/cm²).
-Here F_k is a point force (dyn per unit depth; ``spread`` returns f in dyn/cm³ per unit depth,
-i.e. F/h²), so that Σ_x f(x) h² = Σ_k F_k exactly (partition of unity). With the discrete
-inner products ⟨f, u⟩_grid = Σ_x f u h² and ⟨F, U⟩_Lag = Σ_k F_k U_k, interpolation is the
+In 2D everything is per unit depth: F_k is a point force [dyn/cm] and ``spread`` returns the
+force density f [dyn/cm³], so that Σ_x f(x) h² = Σ_k F_k exactly (partition of unity). With
+the discrete inner products ⟨f, u⟩_grid = Σ_x f u h² and ⟨F, U⟩_Lag = Σ_k F_k U_k, interpolation is the
 adjoint of spreading: ⟨S F, u⟩_grid = ⟨F, S* u⟩_Lag.
 
 One-dimensional kernels φ(r) (r in units of h):
 
-``'peskin4'`` (default; Peskin 2002, Eq. 6.27), support |r| < 2 (4×4 cells per point)::
+``'peskin4'`` (default; Peskin 2002, §6), support |r| < 2 (4×4 cells per point)::
 
     φ(r) = (3 − 2|r| + sqrt(1 + 4|r| − 4r²)) / 8     |r| ≤ 1
            (5 − 2|r| − sqrt(−7 + 12|r| − 4r²)) / 8    1 ≤ |r| ≤ 2
@@ -26,10 +25,10 @@ One-dimensional kernels φ(r) (r in units of h):
   satisfies Σ_j φ(r − j) = 1, Σ_j (r − j) φ(r − j) = 0 (exact interpolation of linear
   fields) and Σ_j φ(r − j)² = 3/8 for every shift r.
 
-``'cosine4'``: φ(r) = (1 + cos(π r / 2)) / 4 for |r| ≤ 2 (Peskin 2002, Eq. 6.35): partition
+``'cosine4'``: φ(r) = (1 + cos(π r / 2)) / 4 for |r| ≤ 2 (Peskin 2002, §6): partition
   of unity, but no exact first moment.
 
-``'peskin3'``: the 3-point kernel (Roma, Peskin & Berger 1999), support |r| < 1.5::
+``'peskin3'``: the 3-point kernel (Roma, Peskin & Berger 1999, J. Comput. Phys. 153:509), support |r| < 1.5::
 
     φ(r) = (1 + sqrt(1 − 3r²)) / 3                     |r| ≤ 1/2
            (5 − 3|r| − sqrt(−2 + 6|r| − 3r²)) / 6      1/2 ≤ |r| ≤ 3/2
@@ -205,6 +204,16 @@ def _out_array(out, shape, name="out"):
     return out
 
 
+def _lag_out(out, n):
+    if out is None:
+        return np.empty((n, 2))
+    if not (isinstance(out, np.ndarray) and out.shape == (n, 2) and out.dtype == np.float64
+            and out.flags.c_contiguous and out.flags.writeable):
+        desc = f"shape {out.shape}, dtype {out.dtype}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise LampreyError(f"out must be a writeable C-contiguous float64 ({n}, 2) array, got {desc}")
+    return out
+
+
 def _field(field, name="field"):
     try:
         field = np.ascontiguousarray(field, dtype=np.float64)
@@ -278,9 +287,9 @@ def spread(X, F, shape, h, origin, kind="peskin4", out=None, backend=None):
 
     Parameters
     ----------
-    X : (N, 2) array, positions of the Lagrangian points [cm] (any real values: wrapped
-        periodically into [0, Lx) × [0, Ly)).
-    F : (N,) array, one component of the point force at each point [dyn per unit depth].
+    X : (N, 2) array, positions of the Lagrangian points [cm] (any finite values with
+        |X|/h < 2^62: wrapped periodically into [0, Lx) × [0, Ly)).
+    F : (N,) array, one component of the point force at each point [dyn/cm in 2D].
     shape : (ny, nx), the grid shape.
     h : grid spacing [cm].
     origin : (x0, y0), physical position of element [0, 0] of the field [cm].
@@ -291,7 +300,7 @@ def spread(X, F, shape, h, origin, kind="peskin4", out=None, backend=None):
 
     Returns
     -------
-    (ny, nx) float64 array f [dyn/cm³ per unit depth], with Σ f h² = Σ F (to round-off).
+    (ny, nx) float64 array f [dyn/cm³ in 2D], with Σ f h² = Σ F (to round-off).
     """
     if _backend(backend) == "numpy":
         return spread_numpy(X, F, shape, h, origin, kind, out)
@@ -345,10 +354,10 @@ def mac_origins(h):
 def spread_mac(X, F, grid_shape, h, out_u=None, out_v=None, kind="peskin4", backend=None):
     """Spread a vector point force onto the MAC grid.
 
-    F : (N, 2) point forces [dyn per unit depth]; F[:, 0] goes to the u-locations
+    F : (N, 2) point forces [dyn/cm in 2D]; F[:, 0] goes to the u-locations
     (i h, (j+½) h), F[:, 1] to the v-locations ((i+½) h, j h). grid_shape = (ny, nx).
     out_u, out_v : optional (ny, nx) arrays that the densities are ADDED to.
-    Returns (fu, fv), two (ny, nx) arrays [dyn/cm³ per unit depth].
+    Returns (fu, fv), two (ny, nx) arrays [dyn/cm³ in 2D].
     """
     ou, ov = mac_origins(_spacing(h))
     if _backend(backend) == "numpy":
@@ -368,15 +377,16 @@ def spread_mac(X, F, grid_shape, h, out_u=None, out_v=None, kind="peskin4", back
     return out_u, out_v
 
 
-def interp_mac(u, v, X, h, kind="peskin4", backend=None):
+def interp_mac(u, v, X, h, kind="peskin4", backend=None, out=None):
     """Interpolate the MAC velocity (u at (i h, (j+½) h), v at ((i+½) h, j h)) at points X.
 
-    Returns an (N, 2) array [units of u, v], U[:, 0] from u and U[:, 1] from v.
+    Returns an (N, 2) array [units of u, v], U[:, 0] from u and U[:, 1] from v; written into
+    `out` (a C-contiguous float64 (N, 2) array, overwritten) if given.
     """
     ou, ov = mac_origins(_spacing(h))
     if _backend(backend) == "numpy":
         X = _points(X)
-        U = np.empty((X.shape[0], 2))
+        U = _lag_out(out, X.shape[0])
         U[:, 0] = interp_numpy(u, X, h, ou, kind)
         U[:, 1] = interp_numpy(v, X, h, ov, kind)
         return U
@@ -388,7 +398,7 @@ def interp_mac(u, v, X, h, kind="peskin4", backend=None):
     _grid_shape(u.shape, _SUPPORT[kind], "u shape")
     X = _points(X)
     h = _spacing(h)
-    U = np.empty((X.shape[0], 2))
+    U = _lag_out(out, X.shape[0])
     _ib.interp_mac(u, v, X, U, h, KINDS[kind])
     _check_result(U[:, 0], X, "u")
     _check_result(U[:, 1], X, "v")

@@ -174,6 +174,11 @@ def test_mac_locations(backend):
     u[4, 3] = 1.0
     U = ib.interp_mac(u, np.ones((ny, nx)), X, h, backend=backend)
     np.testing.assert_allclose(U, [[0.25, 1.0]], atol=1e-14)
+    buf = np.zeros((1, 2))
+    assert ib.interp_mac(u, np.ones((ny, nx)), X, h, backend=backend, out=buf) is buf
+    np.testing.assert_allclose(buf, [[0.25, 1.0]], atol=1e-14)
+    with pytest.raises(LampreyError, match="out must be"):
+        ib.interp_mac(u, u, X, h, backend=backend, out=np.zeros((2, 2)))
     ou = np.zeros((ny, nx))
     ov = np.ones((ny, nx))
     ru, rv = ib.spread_mac(X, [[2.0, 3.0]], (ny, nx), h, out_u=ou, out_v=ov, backend=backend)

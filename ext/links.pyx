@@ -1,0 +1,86 @@
+# cython: language_level=3
+"""Compiled link and target-point force kernels (module lampreyib._links).
+
+Kernels assume valid input (checked by :class:`lampreyib.structure.Structure`): node indices
+in range, C-contiguous float64 positions, lengths of all per-link arrays equal.
+
+Link m joins nodes a = ia[m] and b = ib[m]; d = X_b − X_a, L = |d|, n = d / L.
+Force on a:  (K (L − R)⁺ + T) n  (the ⁺ only for tension-only links, kind 1); force on b: the
+opposite. A link of zero length exerts no force (its direction is undefined).
+Target point: force on its node K_t (P − X_node).
+"""
+from libc.math cimport sqrt
+
+
+def link_forces(const double[:, ::1] X, const Py_ssize_t[::1] ia, const Py_ssize_t[::1] ib,
+                const double[::1] K, const double[::1] R, const int[::1] kind,
+                const double[::1] T, bint has_T, double[:, ::1] out):
+    """ADD the link forces (springs plus optional extra tension T) into out (N, 2)."""
+    cdef Py_ssize_t m, a, b, M = ia.shape[0]
+    cdef double dx, dy, L, ext, t
+    with nogil:
+        for m in range(M):
+            a = ia[m]
+            b = ib[m]
+            dx = X[b, 0] - X[a, 0]
+            dy = X[b, 1] - X[a, 1]
+            L = sqrt(dx * dx + dy * dy)
+            ext = L - R[m]
+            if kind[m] == 1 and ext < 0.0:
+                ext = 0.0
+            t = K[m] * ext
+            if has_T:
+                t = t + T[m]
+            if L > 0.0:
+                t = t / L
+            else:
+                t = 0.0
+            dx = t * dx
+            dy = t * dy
+            out[a, 0] += dx
+            out[a, 1] += dy
+            out[b, 0] -= dx
+            out[b, 1] -= dy
+
+
+def target_forces(const double[:, ::1] X, const Py_ssize_t[::1] nodes, const double[:, ::1] P,
+                  const double[::1] K, double[:, ::1] out):
+    """ADD the target-point forces K (P − X_node) into out (N, 2)."""
+    cdef Py_ssize_t m, a, M = nodes.shape[0]
+    with nogil:
+        for m in range(M):
+            a = nodes[m]
+            out[a, 0] += K[m] * (P[m, 0] - X[a, 0])
+            out[a, 1] += K[m] * (P[m, 1] - X[a, 1])
+
+
+def link_lengths(const double[:, ::1] X, const Py_ssize_t[::1] ia, const Py_ssize_t[::1] ib,
+                 double[::1] out):
+    """out[m] = |X_b − X_a|."""
+    cdef Py_ssize_t m, a, b, M = ia.shape[0]
+    cdef double dx, dy
+    with nogil:
+        for m in range(M):
+            a = ia[m]
+            b = ib[m]
+            dx = X[b, 0] - X[a, 0]
+            dy = X[b, 1] - X[a, 1]
+            out[m] = sqrt(dx * dx + dy * dy)
+
+
+def link_rates(const double[:, ::1] X, const double[:, ::1] V, const Py_ssize_t[::1] ia,
+               const Py_ssize_t[::1] ib, double[::1] out):
+    """out[m] = dL/dt = d·(V_b − V_a) / L (0 for a link of zero length)."""
+    cdef Py_ssize_t m, a, b, M = ia.shape[0]
+    cdef double dx, dy, L
+    with nogil:
+        for m in range(M):
+            a = ia[m]
+            b = ib[m]
+            dx = X[b, 0] - X[a, 0]
+            dy = X[b, 1] - X[a, 1]
+            L = sqrt(dx * dx + dy * dy)
+            if L > 0.0:
+                out[m] = (dx * (V[b, 0] - V[a, 0]) + dy * (V[b, 1] - V[a, 1])) / L
+            else:
+                out[m] = 0.0
