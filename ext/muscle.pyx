@@ -17,76 +17,74 @@ deactivation (W). ``spring``: 0 soft (mu = mu0), 1 calcium-dependent (mu = mu0 +
 Recorded variables (second axis of ``rec``), the order of ``lampreyib.muscle.TRACE_VARS``:
  0 Pc  1 lc  2 vc  3 lam  4 alpha  5 ls  6 vs  7 Ca  8 Caf  9 m  10 mu
 """
+cimport cython
+cimport cython.view
 from libc.math cimport sqrt
 
-DEF NREC = 11
-
-
-cdef inline double _clip(double x, double lo, double hi) noexcept nogil:
-    if x < lo:
-        return lo
-    if x > hi:
-        return hi
-    return x
-
-
-cdef inline void _segment(double L, double V, double u, double dt,
-                          double* ls, double* vs, double* Ca, double* Caf, double* m,
-                          const double* p, int flags, int spring,
-                          double* out) noexcept nogil:
-    """Evaluate Eqs. 1-13 at the current state, write the diagnostics to out (if not NULL)
-    and advance the state by one forward-Euler step of size dt."""
-    cdef double lc = L - ls[0]                      # Eq. 1: contractile length
-    cdef double vc = V - vs[0]                      # Eq. 1: contractile velocity (<0 shortening)
-    cdef double lam = 1.0, alp = 1.0, Pc, mu, k3, k4, sm, flux, dm, dCa, dCaf, dvs
-    if flags & 2:                                   # Eq. 4: force-length, inverted parabola
-        lam = _clip(1.0 + p[4] * (lc - p[17]) * (lc - p[17]), p[5], p[6])
-    if flags & 1:                                   # Eq. 5: force-velocity
-        if vc <= 0.0:
-            alp = _clip(1.0 + p[0] * vc, p[2], p[3])
+cdef void _step_rows(Py_ssize_t n, double* ls, double* vs, double* Ca, double* Caf,
+                     double* m, const double* L, const double* V, const double* u, double dt,
+                     const double* p, int flags, int spring, double* Pc_out,
+                     double* rec) noexcept nogil:
+    """Evaluate Eqs. 1-13 for n segments (state rows ls, vs, Ca, Caf, m), write Pc to Pc_out
+    and, if rec is not NULL, the 11 recorded variables to rec[r*n + i]; then advance the state
+    by one forward-Euler step of size dt."""
+    cdef Py_ssize_t i
+    cdef double lc, vc, lam, alp, Pc, mu, sm, k3, k4, dm, flux, dCa, dvs, a, slope
+    cdef double am = p[0], ap = p[1], amin = p[2], amax = p[3], l2 = p[4], lmin = p[5]
+    cdef double lmax = p[6], mu0 = p[7], mu1 = p[8], ds = p[9], ms = p[10], k1 = p[11]
+    cdef double k2 = p[12], k30 = p[13], k40 = p[14], km1 = p[15], km2 = p[16], lc0 = p[17]
+    cdef double C = p[18], S = p[19]
+    cdef bint von = flags & 1, lon = flags & 2, won = flags & 4
+    for i in range(n):
+        lc = L[i] - ls[i]
+        vc = V[i] - vs[i]
+        lam = 1.0
+        if lon:
+            lam = 1.0 + l2 * (lc - lc0) * (lc - lc0)
+            lam = lmin if lam < lmin else (lmax if lam > lmax else lam)
+        alp = 1.0
+        if von:
+            slope = am if vc <= 0.0 else ap
+            alp = 1.0 + slope * vc
+            alp = amin if alp < amin else (amax if alp > amax else alp)
+        Pc = lam * alp * Caf[i]
+        if spring == 1:
+            mu = mu0 + mu1 * Caf[i]
+        elif spring == 2:
+            mu = mu0 + mu1
         else:
-            alp = _clip(1.0 + p[1] * vc, p[2], p[3])
-    Pc = lam * alp * Caf[0]                         # Eq. 3: contractile force / P0
-    if spring == 1:                                 # Eq. 6: series stiffness
-        mu = p[7] + p[8] * Caf[0]
-    elif spring == 2:
-        mu = p[7] + p[8]
-    else:
-        mu = p[7]
-    if flags & 4:                                   # Eqs. 11-13: work-dependent deactivation
-        sm = sqrt(m[0])
-        k3 = p[13] / sm
-        k4 = p[14] * sm
-        if vc < 0.0:
-            dm = -p[15] * Pc * vc
+            mu = mu0
+        if won:
+            sm = sqrt(m[i])
+            k3 = k30 / sm
+            k4 = k40 * sm
+            dm = (-km1 * Pc * vc) if vc < 0.0 else (-km2 * (m[i] - 1.0))
         else:
-            dm = -p[16] * (m[0] - 1.0)
-    else:
-        k3 = p[13]
-        k4 = p[14]
-        dm = 0.0
-    flux = (k4 * Caf[0] - k3 * Ca[0]) * (1.0 - Caf[0])           # Eqs. 9-10: calcium binding
-    dCa = flux + u * p[11] * (p[18] - Ca[0] - Caf[0]) \
-        + (1.0 - u) * p[12] * Ca[0] * (p[18] - p[19] - Ca[0] - Caf[0])
-    dCaf = -flux
-    dvs = (Pc - p[9] * vs[0] - mu * ls[0]) / p[10]                # Eq. 2: series element
-    if out != NULL:
-        out[0] = Pc
-        out[1] = lc
-        out[2] = vc
-        out[3] = lam
-        out[4] = alp
-        out[5] = ls[0]
-        out[6] = vs[0]
-        out[7] = Ca[0]
-        out[8] = Caf[0]
-        out[9] = m[0]
-        out[10] = mu
-    ls[0] = ls[0] + dt * vs[0]
-    vs[0] = vs[0] + dt * dvs
-    Ca[0] = Ca[0] + dt * dCa
-    Caf[0] = Caf[0] + dt * dCaf
-    m[0] = m[0] + dt * dm
+            k3 = k30
+            k4 = k40
+            dm = 0.0
+        flux = (k4 * Caf[i] - k3 * Ca[i]) * (1.0 - Caf[i])
+        dCa = flux + u[i] * k1 * (C - Ca[i] - Caf[i]) \
+            + (1.0 - u[i]) * k2 * Ca[i] * (C - S - Ca[i] - Caf[i])
+        dvs = (Pc - ds * vs[i] - mu * ls[i]) / ms
+        Pc_out[i] = Pc
+        if rec != NULL:
+            rec[i] = Pc
+            rec[n + i] = lc
+            rec[2 * n + i] = vc
+            rec[3 * n + i] = lam
+            rec[4 * n + i] = alp
+            rec[5 * n + i] = ls[i]
+            rec[6 * n + i] = vs[i]
+            rec[7 * n + i] = Ca[i]
+            rec[8 * n + i] = Caf[i]
+            rec[9 * n + i] = m[i]
+            rec[10 * n + i] = mu
+        ls[i] = ls[i] + dt * vs[i]
+        vs[i] = vs[i] + dt * dvs
+        Ca[i] = Ca[i] + dt * dCa
+        Caf[i] = Caf[i] - dt * flux
+        m[i] = m[i] + dt * dm
 
 
 def step(double[:, ::1] state, const double[::1] L, const double[::1] V,
@@ -96,13 +94,12 @@ def step(double[:, ::1] state, const double[::1] L, const double[::1] V,
 
     state: (5, N) rows ls, vs, Ca, Caf, m. L, V, u: (N,). Pc_out: (N,) receives Pc at the
     state before the step (the force the segment exerts during the step)."""
-    cdef Py_ssize_t i, n = state.shape[1]
-    cdef double buf[NREC]
+    cdef Py_ssize_t n = state.shape[1]
+    if n == 0:
+        return
     with nogil:
-        for i in range(n):
-            _segment(L[i], V[i], u[i], dt, &state[0, i], &state[1, i], &state[2, i],
-                     &state[3, i], &state[4, i], &p[0], flags, spring, buf)
-            Pc_out[i] = buf[0]
+        _step_rows(n, &state[0, 0], &state[1, 0], &state[2, 0], &state[3, 0], &state[4, 0],
+                   &L[0], &V[0], &u[0], dt, &p[0], flags, spring, &Pc_out[0], NULL)
 
 
 def integrate(double[:, ::1] state, const double[:, ::1] L, const double[:, ::1] V,
@@ -113,21 +110,16 @@ def integrate(double[:, ::1] state, const double[:, ::1] L, const double[:, ::1]
     L, V, u: (nt, N), the inputs at t_k = k dt. The state at t_k is recorded into
     rec[k // stride] (shape (nrec, 11, N)) when k % stride == 0, then advanced to t_{k+1}
     unless k is the last entry. On return ``state`` holds the state at t_{nt-1}."""
-    cdef Py_ssize_t k, i, r, nt = L.shape[0], n = state.shape[1], nrec = rec.shape[0]
-    cdef double buf[NREC]
-    cdef double adv
+    cdef Py_ssize_t k, nt = L.shape[0], n = state.shape[1], nrec = rec.shape[0]
+    cdef double[::1] Pc = cython.view.array(shape=(max(n, 1),), itemsize=sizeof(double), format="d")
+    cdef double* out
+    if n == 0:
+        return
     with nogil:
         for k in range(nt):
-            adv = dt if k < nt - 1 else 0.0
+            out = NULL
             if k % stride == 0 and k // stride < nrec:
-                for i in range(n):
-                    _segment(L[k, i], V[k, i], u[k, i], adv, &state[0, i], &state[1, i],
-                             &state[2, i], &state[3, i], &state[4, i], &p[0], flags,
-                             spring, buf)
-                    for r in range(NREC):
-                        rec[k // stride, r, i] = buf[r]
-            else:
-                for i in range(n):
-                    _segment(L[k, i], V[k, i], u[k, i], adv, &state[0, i], &state[1, i],
-                             &state[2, i], &state[3, i], &state[4, i], &p[0], flags,
-                             spring, NULL)
+                out = &rec[k // stride, 0, 0]
+            _step_rows(n, &state[0, 0], &state[1, 0], &state[2, 0], &state[3, 0], &state[4, 0],
+                       &L[k, 0], &V[k, 0], &u[k, 0], dt if k < nt - 1 else 0.0, &p[0], flags,
+                       spring, &Pc[0], out)

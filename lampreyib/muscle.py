@@ -188,7 +188,7 @@ def step_numpy(state, L, V, u, dt, params=None, code="VLWσ"):
     flux = (k4 * Caf - k3 * Ca) * (1.0 - Caf)                     # Eqs. 9-10
     dCa = flux + u * p.k1 * (p.C - Ca - Caf) + (1.0 - u) * p.k2 * Ca * (p.C - p.S - Ca - Caf)
     dCaf = -flux
-    dvs = (Pc - p.ds * vs - p.mu0 * 0 - mu * ls) / p.ms           # Eq. 2
+    dvs = (Pc - p.ds * vs - mu * ls) / p.ms                       # Eq. 2
     state[0] = ls + dt * vs
     state[1] = vs + dt * dvs
     state[2] = Ca + dt * dCa
@@ -231,6 +231,50 @@ def step(state, L, V, u, dt, params=None, code="VLWσ", Pc_out=None):
         Pc_out = np.empty(n)
     _muscle.step(state, L, V, u, float(dt), p.as_array(), c.flags, c.spring, Pc_out)
     return Pc_out
+
+
+class MuscleBank:
+    """N segments with one parameter set and one code: the swimmer's muscles.
+
+    Holds the state (5, N) and the kernel's arguments so that :meth:`step` costs one call
+    into compiled code and no validation per step (inputs are checked once, in ``check``).
+    """
+
+    def __init__(self, n, code="VLWσ", params=None, state=None):
+        if int(n) != n or n < 1:
+            raise LampreyError(f"number of segments must be a positive integer, got {n!r}")
+        self.code = parse_code(code)
+        self.params = _params(params)
+        self._p = self.params.as_array()
+        self._flags, self._spring = self.code.flags, self.code.spring
+        self.state = initial_state(int(n)) if state is None else _c64(state, "state", (5, int(n))).copy()
+        self.Pc = np.zeros(int(n))
+
+    @property
+    def n(self):
+        return self.state.shape[1]
+
+    def check(self, L, V, u):
+        """Validate the input arrays once (shape (N,), C-contiguous float64, finite)."""
+        for name, a in (("L", L), ("V", V), ("u", u)):
+            if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.flags.c_contiguous
+                    and a.shape == (self.n,)):
+                raise LampreyError(f"{name} must be a C-contiguous float64 array of shape ({self.n},)")
+            if not np.all(np.isfinite(a)):
+                raise LampreyError(f"{name} contains non-finite values")
+
+    def step(self, L, V, u, dt):
+        """Advance every segment by dt (forward Euler); returns Pc at the state before the step."""
+        _muscle.step(self.state, L, V, u, dt, self._p, self._flags, self._spring, self.Pc)
+        return self.Pc
+
+    def diagnostics(self, L, V):
+        """lc, vc, λ, α, Pc, μ of the current state (dict of (N,) arrays), without stepping."""
+        rec = np.empty((1, len(TRACE_VARS), self.n))
+        s = self.state.copy()
+        _muscle.integrate(s, L[None, :].copy(), V[None, :].copy(), np.zeros((1, self.n)), 0.0,
+                          self._p, self._flags, self._spring, rec, 1)
+        return {k: rec[0, i].copy() for i, k in enumerate(TRACE_VARS)}
 
 
 # --------------------------------------------------------------------------- traces
@@ -690,3 +734,54 @@ def synthetic_data(params=None, code="VLWσ", noise=0.7, seed=0, dt=2.5e-5, data
     d.F = p.P0 * Pc + noise * rng.standard_normal(Pc.shape)
     d.L = np.column_stack([d.length(i) for i in range(phases.size)])
     return d
+
+
+def fit_multistart(data=None, n_starts=6, factor=2.0, seed=0, **kw):
+    """Run :func:`fit` from ``n_starts`` starting points: Table 1 itself and Table 1 with each
+    fitted value multiplied by a log-uniform random factor in [1/factor, factor].
+
+    Returns (results, summary); summary holds, per parameter, the mean, the relative spread
+    (max − min)/mean over the starts and the range of the residual.
+    """
+    if data is None:
+        data = load_williams()
+    if n_starts < 1:
+        raise LampreyError(f"n_starts must be >= 1, got {n_starts}")
+    names = tuple(kw.pop("names", FIT_NAMES))
+    base = _params(kw.pop("params", None))
+    rng = np.random.default_rng(seed)
+    results = []
+    for k in range(n_starts):
+        start = None if k == 0 else {
+            n: getattr(base, n) * float(np.exp(rng.uniform(-np.log(factor), np.log(factor)))) for n in names}
+        results.append(fit(data, params=base, start=start, names=names, **kw))
+    vals = np.array([[r.values[n] for n in names] for r in results])
+    mean = vals.mean(axis=0)
+    spread = (vals.max(axis=0) - vals.min(axis=0)) / np.where(mean != 0, np.abs(mean), 1.0)
+    rms = np.array([r.rms for r in results])
+    summary = {
+        "names": list(names),
+        "mean": {n: float(v) for n, v in zip(names, mean)},
+        "rel_spread": {n: float(v) for n, v in zip(names, spread)},
+        "abs_spread": {n: float(v) for n, v in zip(names, vals.max(axis=0) - vals.min(axis=0))},
+        "rms_min": float(rms.min()), "rms_max": float(rms.max()),
+        "wall_s_mean": float(np.mean([r.wall_s for r in results])),
+        "n_starts": n_starts,
+    }
+    return results, summary
+
+
+def energetics(phases=PHASES, code="VLWσ", params=None, dt=2.5e-5, omegas=(0.2,), L0_mm=L0_MM):
+    """Work-loop energetics of one segment per phase (Fig. 4 protocol, one cycle).
+
+    Returns a dict: phases, W_pos, W_neg, W_net (mN/mm²·mm, i.e. mJ per mm³ of muscle ×10⁻³…
+    in the units of the data's README) and ``cost[omega]``: W+ + ω|W−| per phase.
+    """
+    trs = work_loops(phases, code, params, dt)
+    w = np.array([tr.work(L0_mm) for tr in trs])
+    out = {"code": parse_code(code).name, "phases": [float(tr.phase) for tr in trs],
+           "W_net": w[:, 0].tolist(), "W_pos": w[:, 1].tolist(), "W_neg": w[:, 2].tolist(),
+           "cost": {}}
+    for om in omegas:
+        out["cost"][float(om)] = metabolic_cost(w[:, 1], w[:, 2], om).tolist()
+    return out

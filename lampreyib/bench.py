@@ -1,0 +1,88 @@
+"""`lampreyib bench muscle|fluid`: measured timings and ratios (never asserted in tests)."""
+import json
+import platform
+import time
+
+import numpy as np
+
+
+def add_arguments(p):
+    p.add_argument("target", choices=["muscle", "fluid"], help="what to benchmark")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--fit", action="store_true", help="(muscle) also time one full least-squares fit")
+    p.add_argument("--repeat", type=int, default=5, help="repeats; the best is reported (default 5)")
+
+
+def _best(fn, repeat):
+    ts = []
+    for _ in range(max(1, repeat)):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return min(ts)
+
+
+def bench_muscle(repeat=5, with_fit=False):
+    """Segment steps per second of the compiled kernel and of the NumPy reference at N = 560,
+    and the wall time of the whole Fig. 4 protocol (10 phases × 40,000 steps, one cycle)."""
+    from . import muscle as m
+
+    n = 560
+    rng = np.random.default_rng(0)
+    s0 = m.initial_state(n)
+    s0[3] = rng.uniform(0, 0.5, n)
+    L = rng.uniform(0.88, 0.96, n)
+    V = rng.uniform(-0.3, 0.3, n)
+    u = np.ones(n)
+    nsteps_c, nsteps_np = 2000, 200
+
+    bank = m.MuscleBank(n, "VLWσ", state=s0)
+    bank.check(L, V, u)
+
+    def run_c():
+        bank.state[:] = s0
+        for _ in range(nsteps_c):
+            bank.step(L, V, u, 2.5e-5)
+
+    def run_np():
+        s = s0.copy()
+        for _ in range(nsteps_np):
+            m.step_numpy(s, L, V, u, 2.5e-5, code="VLWσ")
+
+    tc = _best(run_c, repeat) / nsteps_c
+    tn = _best(run_np, repeat) / nsteps_np
+    out = {
+        "n_segments": n,
+        "segment_steps_per_s": {"cython": n / tc, "numpy": n / tn},
+        "ratio": tn / tc,
+        "step_us": {"cython": tc * 1e6, "numpy": tn * 1e6},
+        "fig4_protocol_s": _best(lambda: m.work_loops(record_every=200), repeat),
+        "fig4_protocol_full_record_s": _best(lambda: m.work_loops(), repeat),
+        "fig4_segment_steps": 10 * 40001,
+        "machine": {"node": platform.node(), "processor": platform.processor() or platform.machine(),
+                    "python": platform.python_version()},
+        "notes": "cython: MuscleBank.step, the swimmer's call (one kernel call per step); "
+                 "numpy: step_numpy, the reference. fig4_protocol_s records Pc at the data's 5 ms sampling, as the fit does; "
+                 "fig4_protocol_full_record_s records all 11 variables at every step.",
+    }
+    if with_fit:
+        data = m.load_williams()
+        r = m.fit(data)
+        out["fit_s"] = r.wall_s
+        out["fit_nfev"] = r.nfev
+    return out
+
+
+def main(args):
+    if args.target == "muscle":
+        res = bench_muscle(args.repeat, args.fit)
+    else:
+        from . import bench_fluid
+
+        res = bench_fluid.run()
+    if args.json:
+        print(json.dumps(res, indent=1))
+    else:
+        for k, v in res.items():
+            print(f"{k}: {v}")
+    return 0
