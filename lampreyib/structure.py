@@ -160,6 +160,8 @@ class Structure:
             a = a.reshape(1)
         if a.ndim != 1:
             raise LampreyError(f"{name} has shape {a.shape}; expected a 1-D array of node indices")
+        if a.dtype == bool:
+            raise LampreyError(f"{name} is a boolean array; expected node indices (use np.flatnonzero)")
         if a.size and not np.issubdtype(a.dtype, np.integer):
             if not np.all(np.equal(np.mod(a, 1), 0)):
                 raise LampreyError(f"{name} contains non-integer node indices")
