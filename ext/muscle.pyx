@@ -36,37 +36,37 @@ cdef void _step_rows(Py_ssize_t n, double* ls, double* vs, double* Ca, double* C
     cdef double C = p[18], S = p[19]
     cdef bint von = flags & 1, lon = flags & 2, won = flags & 4
     for i in range(n):
-        lc = L[i] - ls[i]
+        lc = L[i] - ls[i]                                   # Eq. 8
         vc = V[i] - vs[i]
         lam = 1.0
         if lon:
-            lam = 1.0 + l2 * (lc - lc0) * (lc - lc0)
+            lam = 1.0 + l2 * (lc - lc0) * (lc - lc0)        # Eqs. 4, 6
             lam = lmin if lam < lmin else (lmax if lam > lmax else lam)
         alp = 1.0
         if von:
             slope = am if vc <= 0.0 else ap
-            alp = 1.0 + slope * vc
+            alp = 1.0 + slope * vc                          # Eqs. 5, 7
             alp = amin if alp < amin else (amax if alp > amax else alp)
-        Pc = lam * alp * Caf[i]
-        if spring == 1:
+        Pc = lam * alp * Caf[i]                             # Eq. 1
+        if spring == 1:                                     # Eq. 3
             mu = mu0 + mu1 * Caf[i]
         elif spring == 2:
             mu = mu0 + mu1
         else:
             mu = mu0
         if won:
-            sm = sqrt(m[i])
+            sm = sqrt(m[i])                                 # Eq. 11
             k3 = k30 / sm
             k4 = k40 * sm
-            dm = (-km1 * Pc * vc) if vc < 0.0 else (-km2 * (m[i] - 1.0))
+            dm = (-km1 * Pc * vc) if vc < 0.0 else (-km2 * (m[i] - 1.0))   # Eqs. 12-13
         else:
             k3 = k30
             k4 = k40
             dm = 0.0
-        flux = (k4 * Caf[i] - k3 * Ca[i]) * (1.0 - Caf[i])
+        flux = (k4 * Caf[i] - k3 * Ca[i]) * (1.0 - Caf[i])  # Eqs. 9-10
         dCa = flux + u[i] * k1 * (C - Ca[i] - Caf[i]) \
             + (1.0 - u[i]) * k2 * Ca[i] * (C - S - Ca[i] - Caf[i])
-        dvs = (Pc - ds * vs[i] - mu * ls[i]) / ms
+        dvs = (Pc - ds * vs[i] - mu * ls[i]) / ms           # Eq. 2
         Pc_out[i] = Pc
         if rec != NULL:
             rec[i] = Pc

@@ -1,6 +1,6 @@
 """The single-segment muscle model (Hamlet, Fauci & Tytell 2015, §2.1, Eqs. 1-13).
 
-A muscle segment is a contractile element (force ``Pc = λ(lc)·α(vc)·Caf``, Eq. 3) in series
+A muscle segment is a contractile element (force ``Pc = λ(lc)·α(vc)·Caf``, Eq. 1) in series
 with a damped elastic element of stiffness ``μ`` and mass ``ms`` (Eq. 2). Calcium is released
 while the stimulus is on and binds to the fibres (Eqs. 9-10); work done while shortening
 speeds up deactivation through ``m`` (Eqs. 11-13). Lengths are in units of the rest length
@@ -59,23 +59,23 @@ class MuscleParams:
     forces in physical units).
     """
 
-    alpha_m: float = 0.80       #: slope of α(vc) when shortening (vc ≤ 0), Eq. 5
-    alpha_p: float = 2.90       #: slope of α(vc) when lengthening (vc > 0), Eq. 5
+    alpha_m: float = 0.80       #: slope of α(vc) when shortening (vc ≤ 0), Eqs. 5, 7
+    alpha_p: float = 2.90       #: slope of α(vc) when lengthening (vc > 0), Eqs. 5, 7
     alpha_min: float = 0.0      #: lower clip of α
     alpha_max: float = 1.8      #: upper clip of α
     lambda2: float = -20.0      #: curvature of the force-length parabola λ(lc), Eq. 4 (negative)
     lambda_min: float = 0.0     #: lower clip of λ
     lambda_max: float = 1.0     #: upper clip of λ
-    mu0: float = 1.0            #: series stiffness without calcium, Eq. 6
-    mu1: float = 23.0           #: calcium-dependent part of the series stiffness, Eq. 6
+    mu0: float = 1.0            #: series stiffness without calcium, Eq. 3
+    mu1: float = 23.0           #: calcium-dependent part of the series stiffness, Eq. 3
     ds: float = 0.2802          #: damping of the series element, Eq. 2
     ms: float = 0.0542          #: mass of the series element, Eq. 2
     k1: float = 6.7281          #: calcium release rate (stimulus on), Eq. 9
     k2: float = 23.2794         #: calcium uptake rate (stimulus off), Eq. 9
     k30: float = 51.3537        #: binding rate at m = 1, Eq. 11
     k40: float = 19.3801        #: unbinding rate at m = 1, Eq. 11
-    km1: float = 17.5804        #: growth of m with shortening work, Eq. 13
-    km2: float = 6.0156         #: decay of m back to 1, Eq. 13
+    km1: float = 17.5804        #: growth of m with shortening work, Eqs. 12-13
+    km2: float = 6.0156         #: decay of m back to 1, Eqs. 12-13
     lc0: float = LC0_TABLE1     #: optimal contractile length of λ(lc), Eq. 4
     C: float = 2.0              #: total calcium, Eq. 9
     S: float = 6.0              #: uptake saturation constant, Eq. 9
@@ -142,20 +142,20 @@ def initial_state(n: int = 1) -> np.ndarray:
 
 
 def lam_of(lc, params=None):
-    """Force-length factor λ(lc), Eq. 4 (an inverted parabola clipped to [λmin, λmax])."""
+    """Force-length factor λ(lc), Eqs. 4 and 6 (an inverted parabola clipped to [λmin, λmax])."""
     p = _params(params)
     return np.clip(1.0 + p.lambda2 * (np.asarray(lc, float) - p.lc0) ** 2, p.lambda_min, p.lambda_max)
 
 
 def alpha_of(vc, params=None):
-    """Force-velocity factor α(vc), Eq. 5 (slope αm shortening, αp lengthening, clipped)."""
+    """Force-velocity factor α(vc), Eqs. 5 and 7 (slope αm shortening, αp lengthening, clipped)."""
     p = _params(params)
     vc = np.asarray(vc, float)
     return np.clip(np.where(vc <= 0, 1.0 + p.alpha_m * vc, 1.0 + p.alpha_p * vc), p.alpha_min, p.alpha_max)
 
 
 def mu_of(Caf, spring, params=None):
-    """Series stiffness μ, Eq. 6: μ0 + μ1·Caf (σ), μ0 + μ1 (S, stiff) or μ0 (0, soft)."""
+    """Series stiffness μ, Eq. 3: μ0 + μ1·Caf (σ), μ0 + μ1 (S, stiff) or μ0 (0, soft)."""
     p = _params(params)
     Caf = np.asarray(Caf, float)
     if spring == SPRING_SIGMA:
@@ -173,12 +173,12 @@ def step_numpy(state, L, V, u, dt, params=None, code="VLWσ"):
     p = _params(params)
     c = parse_code(code)
     ls, vs, Ca, Caf, m = state
-    lc = L - ls                                                   # Eq. 1
+    lc = L - ls                                                   # Eq. 8
     vc = V - vs
-    lam = lam_of(lc, p) if c.L else np.ones_like(lc)              # Eq. 4
-    alp = alpha_of(vc, p) if c.V else np.ones_like(vc)            # Eq. 5
-    Pc = lam * alp * Caf                                          # Eq. 3
-    mu = mu_of(Caf, c.spring, p)                                  # Eq. 6
+    lam = lam_of(lc, p) if c.L else np.ones_like(lc)              # Eqs. 4, 6
+    alp = alpha_of(vc, p) if c.V else np.ones_like(vc)            # Eqs. 5, 7
+    Pc = lam * alp * Caf                                          # Eq. 1
+    mu = mu_of(Caf, c.spring, p)                                  # Eq. 3
     if c.W:                                                       # Eqs. 11-13
         sm = np.sqrt(m)
         k3, k4 = p.k30 / sm, p.k40 * sm

@@ -85,7 +85,7 @@ def test_forward_euler_is_first_order(code):
 
 
 def test_velocity_switch():
-    """V off: the force does not depend on vc; V on: it does (α(vc) of Eq. 5)."""
+    """V off: the force does not depend on vc; V on: it does (α(vc) of Eqs. 5, 7)."""
     rng = np.random.default_rng(1)
     s = random_state(50, rng)
     L = np.full(50, 0.92)
@@ -111,7 +111,7 @@ def test_work_dependent_deactivation_switch():
         assert np.all(tr.m == 1.0)
     trs = m.work_loops(code="VLWσ", dt=1e-4)
     assert all(tr.m.max() > 1.05 for tr in trs)
-    # m grows only while the contractile element shortens (Eq. 13)
+    # m grows only while the contractile element shortens (Eqs. 12-13)
     tr = trs[3]
     dm = np.diff(tr.m)
     assert np.all(dm[tr.vc[:-1] >= 0] <= 1e-15)

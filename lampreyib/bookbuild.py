@@ -1,0 +1,47 @@
+"""`lampreyib book`: build the Jupyter Book (1.x, offline) from the source tree.
+
+The pages execute their code cells at build time; figures read stored run data (or, for
+the single muscle segment, compute it in well under a second). ``--quick`` selects the quick
+profile for pages that distinguish profiles (environment variable LAMPREYIB_PROFILE).
+Warnings are errors, so a broken cell or a missing figure fails the build.
+"""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from .errors import LampreyError
+
+
+def add_arguments(p):
+    p.add_argument("--quick", action="store_true", help="regenerate figures from quick-profile runs")
+    p.add_argument("--out", default=None, help="output folder (default book/_build)")
+    p.add_argument("--all", action="store_true", help="rebuild every page")
+
+
+def book_dir() -> Path:
+    root = Path(__file__).resolve().parent.parent
+    book = root / "book"
+    if not (book / "_config.yml").exists():
+        raise LampreyError(f"no book sources at {book}: build the book from a source checkout "
+                           "(pip install -e .)")
+    return book
+
+
+def main(args):
+    book = book_dir()
+    exe = Path(sys.executable).with_name("jupyter-book")
+    cmd = [str(exe) if exe.exists() else (shutil.which("jupyter-book") or "jupyter-book"), "build", str(book),
+           "--warningiserror", "--keep-going", "--all"]
+    if args.out:
+        cmd += ["--path-output", args.out]
+    env = dict(os.environ)
+    env["LAMPREYIB_PROFILE"] = "quick" if args.quick else env.get("LAMPREYIB_PROFILE", "default")
+    env.setdefault("MPLBACKEND", "Agg")
+    print("+", " ".join(cmd), flush=True)
+    rc = subprocess.call(cmd, env=env)
+    if rc == 0:
+        out = Path(args.out) if args.out else book / "_build"
+        print(f"book built: {out / 'html' / 'index.html'}")
+    return rc
