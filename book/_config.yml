@@ -21,4 +21,5 @@ html:
 sphinx:
   config:
     suppress_warnings: ["mystnb.unknown_mime_type"]
+    nb_render_markdown_format: myst
     html_show_sourcelink: false
