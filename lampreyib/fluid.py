@@ -265,7 +265,7 @@ class FluidSolver:
         self._nv_new = np.zeros(shp)
         self._ru = np.zeros(shp)
         self._rv = np.zeros(shp)
-        self._rowbuf = np.zeros(6 * grid.nx)
+        self._rowbuf = np.zeros(9 * (grid.nx + 4))
         self.dt_old = 0.0  # 0: no previous advection term (first step is forward Euler)
         self.t = 0.0
         self.nstep = 0
@@ -333,10 +333,11 @@ class FluidSolver:
         return (float(np.abs(self.u).max()) + float(np.abs(self.v).max())) * dt / self.grid.h
 
     # -- the step ---------------------------------------------------------------------
-    def step(self, dt, fu=None, fv=None):
+    def step(self, dt, fu=None, fv=None, zero_force=False):
         """Advance the velocity by dt with the body force density (fu, fv) (on the u and v
-        points, held constant over the step; None for none). Returns (max|u|, max|v|, finite)
-        of the velocity at the *start* of the step (free by-products of the advection pass)."""
+        points, held constant over the step; None for none). zero_force: set fu, fv to zero
+        once read (the integrator reuses them as spreading buffers). Returns (max|u|, max|v|,
+        finite) of the velocity at the *start* of the step (by-products of the advection pass)."""
         dt = float(dt)
         if self.dt_old > 0.0:
             r = dt / self.dt_old
@@ -354,7 +355,7 @@ class FluidSolver:
             umax, vmax, finite = _fluid.explicit_rhs(
                 self.u, self.v, self.nu_old, self.nv_old, fu_, fv_, self._ru, self._rv,
                 self._nu_new, self._nv_new, self._rowbuf, g.h, dt, self.nu, 1.0 / self.rho,
-                c_new, c_old, self.ck, has_force)
+                c_new, c_old, self.ck, has_force, zero_force)
             ru, rv = self._ru, self._rv
             uh = sfft.rfft2(ru, workers=1)
             vh = sfft.rfft2(rv, workers=1)
@@ -365,6 +366,9 @@ class FluidSolver:
             ru, rv, n_u, n_v, umax, vmax, finite = explicit_rhs_numpy(
                 self.u, self.v, self.nu_old, self.nv_old, fu, fv, g.h, dt, self.nu, 1.0 / self.rho,
                 c_new, c_old, self.ck)
+            if has_force and zero_force:
+                fu.fill(0.0)
+                fv.fill(0.0)
             uh = sfft.rfft2(ru, workers=1)
             vh = sfft.rfft2(rv, workers=1)
             uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)

@@ -1,0 +1,166 @@
+"""Benchmark of one coupled fluid-structure step on the paper's grid (``lampreyib bench fluid``).
+
+Grid: 7.5 L × 3 L at h = 7.5 L/512 with L = 4π cm (the body length), i.e. 512 × 205 cells,
+rounded up to the FFT-friendly 512 × 208 (Ly = 3.05 L). Structure: a passive, straight
+lamprey-like body (three filaments, 1,283 nodes, 3,841 links; the width profile of MODEL.md
+§2) in water (ρ = 1 g/cm³, μ = 0.01 P), a slightly perturbed flow so that every kernel does
+real work. Reported:
+
+nx, ny, points, links    sizes
+step_ms                  one full coupled step (IBIntegrator.step, compiled kernels), median
+fft_floor_ms             the FFTs that step performs (2 rfft2 + 2 irfft2, scipy.fft, one worker),
+                         timed alone in the same process on arrays of the same shape
+ratio                    step_ms / fft_floor_ms
+numpy_step_ms            the same step with the NumPy reference kernels (fluid, spreading,
+                         interpolation, link forces)
+scaling                  step_ms at three grid sizes (the domain fixed, h halved / doubled)
+"""
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+from .fluid import FluidSolver, Grid, fft_floor
+from .ibsolver import IBIntegrator
+
+BODY_L = 4.0 * np.pi
+
+
+def body_structure(L=BODY_L, x0=None, y0=None, K=1.0e4, n_mid=640, n_lat=320):
+    """A straight, passive lamprey-like body: a midline of n_mid links and two lateral
+    filaments of n_lat links at ±w(s)/2 (Kern & Koumoutsakos width profile), joined by
+    midline neighbour and second-neighbour links, lateral neighbour links, cross links and
+    diagonals. Returns a lampreyib.structure.Structure (links of rest length = initial
+    length, one uniform stiffness K; a stand-in for the swimmer's body in benchmarks)."""
+    from .structure import Structure
+
+    x0 = 1.5 * L if x0 is None else x0
+    y0 = 1.5 * L if y0 is None else y0
+    wh, sb, st, wt = 0.04 * L, 0.04 * L, 0.95 * L, 0.01 * L
+
+    def half_width(s):
+        s = np.asarray(s, dtype=float)
+        w = np.where(s < sb, np.sqrt(np.maximum(2 * wh * s - s * s, 0.0)),
+                     np.where(s < st, wh - (wh - wt) * ((s - sb) / (st - sb)) ** 2, wt * (L - s) / (L - st)))
+        return np.maximum(w, 0.0)
+
+    sm = np.linspace(0.0, L, n_mid + 1)
+    sl = np.linspace(0.0, L, n_lat + 1)
+    hw = half_width(sl)
+    mid = np.c_[x0 + sm, np.full_like(sm, y0)]
+    left = np.c_[x0 + sl, y0 + hw]
+    right = np.c_[x0 + sl, y0 - hw]
+    X = np.vstack([mid, left, right])
+    nm, nl = n_mid + 1, n_lat + 1
+    im = np.arange(nm)
+    il = nm + np.arange(nl)
+    ir = nm + nl + np.arange(nl)
+    r = n_mid // n_lat
+    a, b = [], []
+
+    def add(p, q):
+        a.append(np.asarray(p))
+        b.append(np.asarray(q))
+
+    add(im[:-1], im[1:])          # midline neighbours
+    add(im[:-2], im[2:])          # midline second neighbours (bending)
+    for lat in (il, ir):
+        add(lat[:-1], lat[1:])    # lateral neighbours
+        add(lat, im[::r])         # cross links
+        add(lat[:-1], im[r::r])   # diagonals
+        add(lat[1:], im[:-r:r])
+    a = np.concatenate(a)
+    b = np.concatenate(b)
+    # drop degenerate links at the head and tail tips, where the width is zero
+    s = Structure(X)
+    keep = np.hypot(*(X[b] - X[a]).T) > 1e-9 * L
+    s.add_links(a[keep], b[keep], K)
+    return s
+
+
+def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0):
+    h = 7.5 * L / nx * (512 / 512)
+    g = Grid(nx, ny, 7.5 * L / nx)
+    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=backend)
+    rng = np.random.default_rng(seed)
+    # a smooth, divergence-free perturbation (a few Fourier modes)
+    xu, yu = g.coords("u")
+    xv, yv = g.coords("v")
+    u = np.zeros(g.shape)
+    v = np.zeros(g.shape)
+    for _ in range(4):
+        kx = 2 * np.pi * rng.integers(1, 4) / g.Lx
+        ky = 2 * np.pi * rng.integers(1, 4) / g.Ly
+        ph = rng.uniform(0, 2 * np.pi)
+        u += 2.0 * np.cos(kx * xu + ph) * np.sin(ky * yu)
+        v += 2.0 * np.sin(kx * xv + ph) * np.cos(ky * yv)
+    fl.set_velocity(u, v)
+    fl.project()
+    s = body_structure(L, x0=1.5 * L, y0=0.5 * g.Ly)
+    X = s.X + 1e-3 * h * rng.standard_normal(s.X.shape)
+    it = IBIntegrator(fl, s, X=X, backend=backend)
+    return it
+
+
+def time_steps(it, dt, n=60, warm=5):
+    for _ in range(warm):
+        it.step(dt)
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        it.step(dt)
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)) * 1e3, float(np.min(ts)) * 1e3
+
+
+def run(sizes=True, n=100):
+    """Run the benchmark; returns the dict described in the module docstring."""
+    dt = 1e-4
+    it = setup()
+    g = it.grid
+    step_ms, step_min = time_steps(it, dt, n)
+    floor = fft_floor(g)
+    itn = setup(backend="numpy")
+    np_ms, _ = time_steps(itn, dt, max(10, n // 5), warm=2)
+    res = {
+        "nx": g.nx,
+        "ny": g.ny,
+        "h_cm": g.h,
+        "points": it.n_nodes,
+        "links": it.structure.n_links,
+        "step_ms": step_ms,
+        "step_min_ms": step_min,
+        "fft_floor_ms": floor,
+        "ratio": step_ms / floor,
+        "numpy_step_ms": np_ms,
+    }
+    if sizes:
+        sc = []
+        for nx, ny in ((256, 104), (512, 208), (1024, 416)):
+            if (nx, ny) == (g.nx, g.ny):
+                sc.append({"nx": nx, "ny": ny, "step_ms": step_ms, "fft_floor_ms": floor})
+                continue
+            itk = setup(nx, ny)
+            ms, _ = time_steps(itk, dt, max(20, n // 2 if nx < 1000 else n // 4))
+            sc.append({"nx": nx, "ny": ny, "step_ms": ms, "fft_floor_ms": fft_floor(itk.grid)})
+        res["scaling"] = sc
+    try:
+        import scipy
+
+        cpu = ""
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+        res["machine"] = {"node": platform.node(), "cpu": cpu, "numpy": np.__version__, "scipy": scipy.__version__,
+                          "load_avg_1min": os.getloadavg()[0], "threads": "one (scipy.fft workers=1)"}
+    except OSError:
+        pass
+    return res
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(json.dumps(run(), indent=1))

@@ -1,0 +1,333 @@
+r"""The coupled immersed-boundary integrator: a fluid (:mod:`lampreyib.fluid`) and a Lagrangian
+structure (:mod:`lampreyib.structure`) advanced together (Peskin 2002).
+
+Scheme (one fluid solve per step, formally second order; Peskin 2002 §6 with the
+Adams–Bashforth/Crank–Nicolson fluid step of :class:`lampreyib.fluid.FluidSolver` instead of
+his midpoint fluid predictor)::
+
+    U^n        = J(X^n) u^n                                   interpolate
+    X^{n+½}    = X^n + (Δt/2) U^n                             predictor
+    F^{n+½}    = F(X^{n+½}, t^{n+½})                          structure (links, targets, muscles)
+    f^{n+½}    = S(X^{n+½}) F^{n+½}  (+ body forces, e.g. a fringe)
+    u^{n+1}    = fluid step of u^n with the force density f^{n+½} (AB2 advection, CN viscosity,
+                 exact projection)
+    X^{n+1}    = X^n + Δt · ½ [J(X^{n+½}) u^n + J(X^{n+½}) u^{n+1}]
+
+J: interpolation, S: spreading (:mod:`lampreyib.ib`, 4-point Peskin kernel by default).
+
+Stability for stiff links
+-------------------------
+The structure is massless and its forces explicit, so Δt is limited by the stiffest links
+(MODEL.md §7). For the linearised problem, u^{n+1} − u^n = (Δt/ρ) P S(−K X) and
+X^{n+1} − X^n = Δt J u (with the midpoint form above the per-mode amplification matrix has
+determinant 1 and trace 2 − Δt² λ/ρ), so a mode of J P S K with eigenvalue λ is stable iff
+
+    Δt < Δt_c = 2 sqrt(ρ / λ_max(J P S K)).
+
+:func:`safe_dt` computes λ_max with ARPACK on the operator (no matrices for J, P, S are
+formed) and returns ``safety · Δt_c`` (also capped by the advective CFL limit when the flow
+speed is given). Viscosity (the CN Helmholtz factor) only lowers λ; it is left out, which is
+conservative. The measured limit is reported by ``lampreyib validate stability``.
+
+Blow-up detection
+-----------------
+Every step checks that the node positions stay finite, that the advective CFL number of the
+velocity stays below ``max_cfl`` and (every ``strain_every`` steps) that no link's strain
+exceeds ``max_strain``; a failure raises :class:`lampreyib.errors.LampreyError` naming the time,
+the quantity and its likely cause.
+
+State
+-----
+:meth:`IBIntegrator.state_dict` returns a dict of NumPy arrays (fluid velocity, the AB2
+history, node positions, time, step count, structure data); :meth:`IBIntegrator.load_state`
+restores it so that a continued run is identical bit for bit.
+"""
+import numpy as np
+import scipy.fft as sfft
+import scipy.sparse.linalg as spla
+
+from . import ib
+from .errors import LampreyError
+from .fluid import FluidSolver, Grid, spectral_solve_numpy
+
+__all__ = ["Grid", "FluidSolver", "IBIntegrator", "safe_dt", "stiffness_dt_limit", "BlowUp"]
+
+
+class BlowUp(LampreyError):
+    """The coupled run became unstable; the message names time, quantity and likely cause.
+    Attributes: t, step, quantity, value."""
+
+    def __init__(self, msg, t=None, step=None, quantity=None, value=None):
+        super().__init__(msg)
+        self.t, self.step, self.quantity, self.value = t, step, quantity, value
+
+
+class IBIntegrator:
+    """Advance a fluid and an immersed structure together.
+
+    Parameters
+    ----------
+    fluid : FluidSolver (its grid, ρ, μ and velocity are used and advanced)
+    structure : lampreyib.structure.Structure or None (fluid only)
+    X : (N, 2) initial node positions (default: ``structure.X``)
+    kind : the regularized delta ('peskin4', 'cosine4', 'peskin3')
+    force_fn : optional callable ``force_fn(t, X, V) -> (N, 2)`` replacing
+        ``structure.forces(X)`` (e.g. the swimmer adds muscle tensions); V is the predictor
+        velocity J(X^n) u^n of the nodes. Its own state must be saved by its owner.
+    body_force : optional callable ``body_force(u, v, fu, fv)`` adding an Eulerian force
+        density in place (e.g. :func:`lampreyib.fluid.fringe_force`), evaluated with u^n.
+    max_cfl : advective CFL number (max|u| + max|v|) Δt / h above which the run stops (1.0).
+    max_strain : link strain |L − R|/R above which the run stops (None: no check).
+    strain_every : check the strain every this many steps.
+    backend : None (compiled kernels for spreading, interpolation and link forces) or
+        'numpy' (the NumPy references; the fluid's backend is the FluidSolver's own).
+    """
+
+    def __init__(self, fluid, structure=None, X=None, kind="peskin4", force_fn=None, body_force=None,
+                 max_cfl=1.0, max_strain=None, strain_every=10, backend=None):
+        if not isinstance(fluid, FluidSolver):
+            raise LampreyError(f"fluid must be a FluidSolver, got {type(fluid).__name__}")
+        self.fluid = fluid
+        self.grid = fluid.grid
+        self.structure = structure
+        self.kind = ib._kind(kind)
+        self.force_fn = force_fn
+        self.body_force = body_force
+        self.max_cfl = float(max_cfl)
+        self.max_strain = None if max_strain is None else float(max_strain)
+        self.strain_every = max(1, int(strain_every))
+        if backend not in (None, "cython", "numpy"):
+            raise LampreyError(f"backend must be None, 'cython' or 'numpy', got {backend!r}")
+        self.backend = backend
+        if structure is None and X is None:
+            self.X = np.zeros((0, 2))
+        else:
+            X = structure.X if X is None else X
+            self.X = np.ascontiguousarray(X, dtype=np.float64).copy()
+            if self.X.ndim != 2 or self.X.shape[1] != 2:
+                raise LampreyError(f"X has shape {self.X.shape}; expected (N, 2)")
+            if structure is not None and self.X.shape[0] != structure.n_nodes:
+                raise LampreyError(f"X has {self.X.shape[0]} nodes but the structure has {structure.n_nodes}")
+        shp = self.grid.shape
+        self._fu = np.zeros(shp)
+        self._fv = np.zeros(shp)
+        self._F = np.zeros_like(self.X)
+        self.F = np.zeros_like(self.X)  # the last force applied (at X^{n+1/2})
+        self.X_half = self.X.copy()
+        self.U = np.zeros_like(self.X)  # node velocity over the last step
+
+    # -- convenience -------------------------------------------------------------------
+    @property
+    def t(self):
+        return self.fluid.t
+
+    @property
+    def nstep(self):
+        return self.fluid.nstep
+
+    @property
+    def n_nodes(self):
+        return self.X.shape[0]
+
+    def _fail(self, dt, quantity, value, cause, t=None, step=None):
+        t = self.fluid.t if t is None else t
+        step = self.fluid.nstep if step is None else step
+        msg = (f"blow-up at t = {t:.6g} s (step {step}, dt = {dt:.4g} s): {quantity} — "
+               f"likely cause: {cause}")
+        raise BlowUp(msg, t=t, step=step, quantity=quantity, value=value)
+
+    def _dt_hint(self):
+        return ("dt above the stiff-link stability limit (lampreyib.ibsolver.safe_dt estimates it)"
+                if self.n_nodes else "dt too large for the flow speed (reduce dt)")
+
+    def _structure_forces(self, X):
+        if self.structure is None:
+            return self._F
+        if self.backend == "numpy":
+            return self.structure.forces_numpy(X)
+        return self.structure.forces(X, out=self._F)
+
+    # -- the step ----------------------------------------------------------------------
+    def step(self, dt):
+        """Advance fluid and structure by dt (see the module docstring for the scheme)."""
+        dt = float(dt)
+        if not (dt > 0.0 and np.isfinite(dt)):
+            raise LampreyError(f"dt must be positive and finite, got {dt!r}")
+        fl = self.fluid
+        g = self.grid
+        h = g.h
+        u0, v0 = fl.u, fl.v
+        have_nodes = self.n_nodes > 0
+        try:
+            if have_nodes:
+                U0 = ib.interp_mac(u0, v0, self.X, h, kind=self.kind, backend=self.backend)
+                Xh = self.X + (0.5 * dt) * U0
+                th = fl.t + 0.5 * dt
+                if self.force_fn is not None:
+                    F = np.ascontiguousarray(self.force_fn(th, Xh, U0), dtype=np.float64)
+                else:
+                    F = self._structure_forces(Xh)
+                ib.spread_mac(Xh, F, g.shape, h, out_u=self._fu, out_v=self._fv, kind=self.kind,
+                              backend=self.backend)
+            if self.body_force is not None:
+                self.body_force(u0, v0, self._fu, self._fv)
+        except BlowUp:
+            raise
+        except LampreyError as exc:
+            self._fail(dt, f"non-finite values ({exc})", np.nan, self._dt_hint())
+        umax, vmax, finite = fl.step(dt, self._fu, self._fv, zero_force=True)
+        # umax, vmax, finite describe u^n, the velocity at the start of this step
+        if not finite:
+            self._fail(dt, "non-finite fluid velocity", np.nan, self._dt_hint(), t=fl.t - dt, step=fl.nstep - 1)
+        cfl = (umax + vmax) * dt / h
+        if cfl > self.max_cfl:
+            self._fail(dt, f"CFL number {cfl:.3g} above the limit {self.max_cfl:g} (max|u| = {umax:.4g}, "
+                       f"max|v| = {vmax:.4g})", cfl,
+                       "flow too fast for dt (reduce dt)" if not have_nodes else
+                       "dt too large, or an unstable structure (check dt against safe_dt) driving the flow",
+                       t=fl.t - dt, step=fl.nstep - 1)
+        if have_nodes:
+            try:
+                Uh = ib.interp_mac(u0, v0, Xh, h, kind=self.kind, backend=self.backend)
+                Uh += ib.interp_mac(fl.u, fl.v, Xh, h, kind=self.kind, backend=self.backend)
+            except LampreyError as exc:
+                self._fail(dt, f"non-finite fluid velocity ({exc})", np.nan, self._dt_hint())
+            Uh *= 0.5
+            Xn = self.X + dt * Uh
+            if not np.isfinite(Xn.sum()):
+                self._fail(dt, "non-finite node positions", np.nan, self._dt_hint())
+            self.X = Xn
+            self.X_half = Xh
+            self.U = Uh
+            self.F = F.copy() if F is self._F else F
+            if (self.max_strain is not None and self.structure is not None and self.structure.n_links
+                    and fl.nstep % self.strain_every == 0):
+                msg = self.structure.check_strain(self.X, self.max_strain)
+                if msg:
+                    self._fail(dt, f"link strain: {msg}", self.max_strain,
+                               "dt above the stiff-link stability limit (see safe_dt), or forces too large "
+                               "for the links")
+        return self
+
+    def run(self, t_end, dt, callback=None, every=1):
+        """Step until t ≥ t_end − dt/2 with a constant dt; ``callback(self)`` every `every` steps."""
+        while self.fluid.t < t_end - 0.5 * dt:
+            self.step(dt)
+            if callback is not None and self.fluid.nstep % every == 0:
+                callback(self)
+        return self
+
+    # -- state -------------------------------------------------------------------------
+    def state_dict(self):
+        """The full state as a dict of NumPy arrays (copies)."""
+        d = {"fluid_" + k: v for k, v in self.fluid.state_dict().items()}
+        d["X"] = self.X.copy()
+        d["X_half"] = self.X_half.copy()
+        d["U"] = self.U.copy()
+        d["F"] = np.array(self.F, copy=True)
+        if self.structure is not None:
+            for k, v in self.structure.state().items():
+                d["structure_" + k] = v
+        return d
+
+    def load_state(self, d):
+        """Restore :meth:`state_dict` output (any mapping of arrays, e.g. an NpzFile)."""
+        self.fluid.load_state({k[6:]: d[k] for k in d.keys() if k.startswith("fluid_")})
+        X = np.ascontiguousarray(d["X"], dtype=np.float64).copy()
+        if X.shape != self.X.shape:
+            raise LampreyError(f"saved state has {X.shape[0]} nodes; this integrator has {self.X.shape[0]}")
+        self.X = X
+        self.X_half = np.array(d["X_half"], dtype=float)
+        self.U = np.array(d["U"], dtype=float)
+        self.F = np.array(d["F"], dtype=float)
+        if self.structure is not None:
+            st = {k[10:]: d[k] for k in d.keys() if k.startswith("structure_")}
+            if st:
+                from .structure import Structure
+
+                s = Structure.from_state(st)
+                for k in ("link_a", "link_b", "link_K", "link_R", "link_kind", "target_node", "target_pos",
+                          "target_K", "X"):
+                    setattr(self.structure, k, getattr(s, k))
+
+    def save(self, path):
+        np.savez(path, **self.state_dict())
+
+    def restore(self, path):
+        with np.load(path) as d:
+            self.load_state({k: d[k] for k in d.files})
+
+    # -- helpers -----------------------------------------------------------------------
+    def node_velocity(self):
+        """J(X) u of the current state, (N, 2)."""
+        return ib.interp_mac(self.fluid.u, self.fluid.v, self.X, self.grid.h, kind=self.kind)
+
+    def safe_dt(self, safety=0.8, **kw):
+        return safe_dt(self.grid, self.structure, self.X, rho=self.fluid.rho, kind=self.kind, safety=safety,
+                       umax=float(np.abs(self.fluid.u).max() + np.abs(self.fluid.v).max()), **kw)
+
+
+# ----------------------------------------------------------------------------------------
+# the stiff-link time-step limit
+# ----------------------------------------------------------------------------------------
+
+
+def _jps_operator(grid, X, K, kind):
+    """LinearOperator x ↦ J P S K x on R^{2N} (unknowns ordered as X.ravel())."""
+    h = grid.h
+    N = X.shape[0]
+    shape = grid.shape
+
+    def matvec(x):
+        x = np.asarray(x).ravel()
+        if np.iscomplexobj(x):
+            return matvec(x.real) + 1j * matvec(x.imag)
+        F = (K @ x).reshape(N, 2)
+        fu, fv = ib.spread_mac(X, F, shape, h, kind=kind)
+        uh = sfft.rfft2(fu, workers=1)
+        vh = sfft.rfft2(fv, workers=1)
+        uh, vh = spectral_solve_numpy(uh, vh, grid.ax, grid.ay, 1.0, 0.0)
+        pu = sfft.irfft2(uh, s=shape, workers=1)
+        pv = sfft.irfft2(vh, s=shape, workers=1)
+        return ib.interp_mac(pu, pv, X, h, kind=kind).ravel()
+
+    return spla.LinearOperator((2 * N, 2 * N), matvec=matvec, dtype=float)
+
+
+def stiffness_dt_limit(grid, structure, X=None, rho=1.0, kind="peskin4", tol=1e-4, link_tension=None):
+    """Δt_c = 2 sqrt(ρ / λ_max(J P S K)) [s], the explicit-coupling stability limit of the
+    structure at positions X (default ``structure.X``); returns (dt_c, λ_max)."""
+    X = structure.X if X is None else np.ascontiguousarray(X, dtype=np.float64)
+    K = structure.stiffness_matrix(X, link_tension=link_tension)
+    if K.nnz == 0 or not np.any(K.data):
+        return np.inf, 0.0
+    op = _jps_operator(grid, X, K, kind)
+    n = op.shape[0]
+    if n <= 4:
+        M = np.column_stack([op.matvec(e) for e in np.eye(n)])
+        lam = float(np.max(np.abs(np.linalg.eigvals(M))))
+    else:
+        v0 = np.random.default_rng(1).standard_normal(n)
+        vals = spla.eigs(op, k=1, which="LM", tol=tol, v0=v0, maxiter=5000, return_eigenvectors=False)
+        lam = float(np.abs(vals[0]))
+    if lam <= 0.0:
+        return np.inf, 0.0
+    return 2.0 * np.sqrt(rho / lam), lam
+
+
+def safe_dt(grid, structure, X=None, rho=1.0, kind="peskin4", safety=0.8, umax=None, cfl=0.5,
+            link_tension=None):
+    """A time step that should be stable: ``safety`` × the stiff-link limit
+    (:func:`stiffness_dt_limit`), and at most ``cfl · h / umax`` when a flow speed umax
+    (max|u| + max|v|) is given. Returns dt [s]."""
+    if not (0 < safety <= 1):
+        raise LampreyError(f"safety must be in (0, 1], got {safety!r}")
+    dt = np.inf
+    if structure is not None:
+        dtc, _ = stiffness_dt_limit(grid, structure, X, rho=rho, kind=kind, link_tension=link_tension)
+        dt = safety * dtc
+    if umax is not None and umax > 0:
+        dt = min(dt, cfl * grid.h / umax)
+    if not np.isfinite(dt):
+        raise LampreyError("no time-step limit: no stiff structure and no flow speed given (pass umax)")
+    return float(dt)

@@ -1,0 +1,222 @@
+"""The periodic MAC Navier-Stokes solver (lampreyib.fluid): divergence, convergence, the
+advection scheme at high cell Reynolds number, Cython = NumPy reference, exact restore."""
+import numpy as np
+import pytest
+import scipy.fft as sfft
+
+from lampreyib import fluid
+from lampreyib.errors import LampreyError
+from lampreyib.fluid import FluidSolver, Grid, taylor_green
+
+_fluid = pytest.importorskip("lampreyib._fluid")
+
+
+def random_state(g, seed=0, amp=1.0):
+    rng = np.random.default_rng(seed)
+    s = FluidSolver(g, rho=1.3, mu=0.02)
+    # smooth random field: low-pass filtered noise
+    u = rng.standard_normal(g.shape)
+    v = rng.standard_normal(g.shape)
+    for q in (u, v):
+        Q = np.fft.fft2(q)
+        ky = np.fft.fftfreq(g.ny)[:, None]
+        kx = np.fft.fftfreq(g.nx)[None, :]
+        Q *= np.exp(-((kx * 8) ** 2 + (ky * 8) ** 2))
+        q[...] = np.real(np.fft.ifft2(Q))
+    u *= amp / np.abs(u).max()
+    v *= amp / np.abs(v).max()
+    s.set_velocity(u, v)
+    s.project()
+    return s, rng
+
+
+def test_divergence_free_to_roundoff_every_step():
+    """Tolerance: max |D u| h / max|u| below 1e-13 after each of 20 forced steps."""
+    g = Grid(48, 40, 0.1)
+    s, rng = random_state(g)
+    fu = rng.standard_normal(g.shape)
+    fv = rng.standard_normal(g.shape)
+    for _ in range(20):
+        s.step(0.01, fu, fv)
+        div = np.abs(s.divergence()).max() * g.h / np.abs(s.u).max()
+        assert div < 1e-13
+
+
+def test_project_removes_divergence():
+    g = Grid(32, 24, 0.5)
+    rng = np.random.default_rng(3)
+    s = FluidSolver(g)
+    s.set_velocity(rng.standard_normal(g.shape), rng.standard_normal(g.shape))
+    assert np.abs(s.divergence()).max() > 1.0
+    s.project()
+    assert np.abs(s.divergence()).max() < 1e-12
+
+
+def _tg(n, T, N, nu=0.05, U0=0.5, V0=0.25):
+    g = Grid(n, n, 1.0 / n)
+    s = FluidSolver(g, rho=1.0, mu=nu)
+    s.set_velocity(*taylor_green(g, 0.0, nu, U0=U0, V0=V0))
+    for _ in range(N):
+        s.step(T / N)
+    return s, g
+
+
+def test_taylor_green_space_time_order():
+    """Error against the exact translating Taylor-Green vortex, dt ∝ h (CFL 0.44), on 32, 64
+    and 128 cells: observed order (least squares) within [1.7, 2.5] (measured 1.83)."""
+    T, nu = 0.25, 0.05
+    hs, errs = [], []
+    for n in (32, 64, 128):
+        s, g = _tg(n, T, N=n, nu=nu)
+        ue, ve = taylor_green(g, T, nu, U0=0.5, V0=0.25)
+        hs.append(g.h)
+        errs.append(np.sqrt(np.mean((s.u - ue) ** 2 + (s.v - ve) ** 2)))
+    order = np.polyfit(np.log(hs), np.log(errs), 1)[0]
+    assert 1.7 < order < 2.5, (order, errs)
+
+
+def test_taylor_green_time_order():
+    """Temporal self-convergence at a fixed 32² grid (reference dt/16): order within [1.8, 2.3]."""
+    T = 0.5
+    ref, _ = _tg(32, T, 640)
+    errs = []
+    for N in (10, 20, 40):
+        s, _ = _tg(32, T, N)
+        errs.append(np.sqrt(np.mean((s.u - ref.u) ** 2 + (s.v - ref.v) ** 2)))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all((orders > 1.8) & (orders < 2.3)), orders
+
+
+def _shear_layer(kappa, n=64, cell_re=100.0, T=1.0):
+    g = Grid(n, n, 1.0 / n)
+    s = FluidSolver(g, 1.0, g.h / cell_re, kappa=kappa)  # U = 1: cell Re = U h / nu
+    _, yu = g.coords("u")
+    xv, _ = g.coords("v")
+    s.set_velocity(np.where(yu <= 0.5, np.tanh(80 * (yu - 0.25)), np.tanh(80 * (0.75 - yu))),
+                   0.05 * np.sin(2 * np.pi * xv))
+    s.project()
+    dt = 0.25 * g.h
+    for _ in range(int(T / dt)):
+        s.step(dt)
+    w = s.vorticity()
+    W = np.fft.fft2(w)
+    k = np.fft.fftfreq(n) * n
+    K = np.hypot(*np.meshgrid(k, k))
+    return np.sum(np.abs(W[K > n / 4]) ** 2) / np.sum(np.abs(W) ** 2), s
+
+
+def test_no_grid_scale_wiggles_at_cell_reynolds_100():
+    """Double shear layer at cell Re = 100: the vorticity energy above half the grid's
+    wavenumber range stays below 1% with the default κ = 1/3 scheme (measured 0.2%), while
+    the centred scheme (κ = 1) puts more than 10× as much there (measured 15%)."""
+    frac, s = _shear_layer(1.0 / 3.0)
+    assert np.isfinite(s.u).all()
+    assert frac < 0.01
+    frac_c, _ = _shear_layer(1.0)
+    assert frac_c > 10 * frac
+
+
+def test_cython_equals_numpy_reference():
+    g = Grid(40, 28, 0.07)
+    s1, rng = random_state(g, seed=5)
+    s2 = FluidSolver(g, rho=1.3, mu=0.02, backend="numpy")
+    s2.set_velocity(s1.u, s1.v)
+    fu = rng.standard_normal(g.shape)
+    fv = rng.standard_normal(g.shape)
+    for k in range(6):
+        dt = 0.004 * (1 + 0.2 * k)  # variable dt exercises the AB2 coefficients
+        r1 = s1.step(dt, fu, fv)
+        r2 = s2.step(dt, fu, fv)
+        assert r1[2] and r2[2]
+        assert abs(r1[0] - r2[0]) < 1e-15 and abs(r1[1] - r2[1]) < 1e-15
+    scale = np.abs(s2.u).max()
+    assert np.abs(s1.u - s2.u).max() < 1e-12 * scale
+    assert np.abs(s1.v - s2.v).max() < 1e-12 * scale
+    assert np.abs(s1.nu_old - s2.nu_old).max() < 1e-12 * np.abs(s2.nu_old).max()
+
+
+def test_kernels_individually_match_reference():
+    g = Grid(24, 20, 0.3)
+    rng = np.random.default_rng(7)
+    u, v, nuo, nvo, fu, fv = (rng.standard_normal(g.shape) for _ in range(6))
+    ru, rv, nun, nvn = (np.zeros(g.shape) for _ in range(4))
+    buf = np.zeros(_fluid.rowbuf_size(g.nx))
+    fu0, fv0 = fu.copy(), fv.copy()
+    umax, vmax, fin = _fluid.explicit_rhs(u, v, nuo, nvo, fu, fv, ru, rv, nun, nvn, buf, g.h, 0.01, 0.1, 0.5,
+                                          1.5, -0.5, 1.0 / 6.0, True, True)
+    ref = fluid.explicit_rhs_numpy(u, v, nuo, nvo, fu0, fv0, g.h, 0.01, 0.1, 0.5, 1.5, -0.5, 1.0 / 6.0)
+    assert np.allclose(ru, ref[0], rtol=0, atol=1e-11 * np.abs(ref[0]).max())
+    assert np.allclose(rv, ref[1], rtol=0, atol=1e-11 * np.abs(ref[1]).max())
+    assert np.allclose(nun, ref[2], rtol=0, atol=1e-12 * np.abs(ref[2]).max())
+    assert np.allclose(nvn, ref[3], rtol=0, atol=1e-12 * np.abs(ref[3]).max())
+    assert umax == ref[4] and vmax == ref[5] and fin
+    assert not fu.any() and not fv.any()  # zero_force consumed the force
+    uh = sfft.rfft2(ru)
+    vh = sfft.rfft2(rv)
+    a, b = fluid.spectral_solve_numpy(uh, vh, g.ax, g.ay, 100.0, 0.05)
+    _fluid.spectral_solve(uh, vh, g.ax, g.ay, 100.0, 0.05)
+    assert np.abs(uh - a).max() < 1e-13 * np.abs(a).max()
+    assert np.abs(vh - b).max() < 1e-13 * np.abs(b).max()
+
+
+def test_nonfinite_velocity_flagged():
+    g = Grid(16, 16, 0.1)
+    s, _ = random_state(g)
+    s.u[3, 4] = np.nan
+    assert s.step(0.01)[2] is False
+    s, _ = random_state(g)
+    s.v[5, 1] = np.inf
+    assert s.step(0.01)[2] is False
+
+
+def test_state_restore_is_exact():
+    g = Grid(32, 32, 1 / 32)
+    s, rng = random_state(g, seed=2)
+    fu = rng.standard_normal(g.shape)
+    fv = rng.standard_normal(g.shape)
+    for _ in range(3):
+        s.step(0.01, fu, fv)
+    saved = s.state_dict()
+    for _ in range(4):
+        s.step(0.01, fu, fv)
+    s2 = FluidSolver(g, rho=1.3, mu=0.02)
+    s2.load_state(saved)
+    for _ in range(4):
+        s2.step(0.01, fu, fv)
+    assert np.array_equal(s.u, s2.u) and np.array_equal(s.v, s2.v) and s.t == s2.t
+    with pytest.raises(LampreyError, match="grid"):
+        FluidSolver(Grid(16, 32, 1 / 32)).load_state(saved)
+
+
+def test_mean_momentum_follows_the_net_force():
+    """The k = 0 mode: a uniform force changes the mean velocity by dt F/ρ exactly."""
+    g = Grid(16, 16, 0.25)
+    s = FluidSolver(g, rho=2.0, mu=0.1)
+    f = np.full(g.shape, 3.0)
+    for _ in range(5):
+        s.step(0.1, f, 0 * f)
+    assert abs(s.u.mean() - 5 * 0.1 * 3.0 / 2.0) < 1e-13
+    assert abs(s.v.mean()) < 1e-15
+
+
+def test_fringe_restores_inflow():
+    g = Grid(64, 16, 0.25)
+    s = FluidSolver(g, rho=1.0, mu=0.01)
+    add = fluid.fringe_force(g, 1.0, 12.0, 16.0, sigma=5.0, U=1.0)
+    fu = np.zeros(g.shape)
+    fv = np.zeros(g.shape)
+    for _ in range(400):
+        add(s.u, s.v, fu, fv)
+        s.step(0.05, fu, fv, zero_force=True)
+    assert abs(s.u.mean() - 1.0) < 0.02 and np.abs(s.v).max() < 1e-10
+
+
+def test_bad_input():
+    with pytest.raises(LampreyError):
+        Grid(2, 8, 0.1)
+    with pytest.raises(LampreyError):
+        Grid(8, 8, -1.0)
+    with pytest.raises(LampreyError):
+        FluidSolver(Grid(8, 8, 0.1), backend="fortran")
+    with pytest.raises(LampreyError):
+        taylor_green(Grid(8, 16, 0.1), 0.0, 0.01)

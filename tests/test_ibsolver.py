@@ -1,0 +1,168 @@
+"""The coupled IB integrator (lampreyib.ibsolver): exact restore, blow-up detection, the
+stiff-link dt limit and its estimate, momentum of a free structure, reference backends."""
+import numpy as np
+import pytest
+
+from lampreyib.errors import LampreyError
+from lampreyib.fluid import FluidSolver, Grid
+from lampreyib.ibsolver import BlowUp, IBIntegrator, safe_dt, stiffness_dt_limit
+from lampreyib.structure import Structure
+from lampreyib.validate import membrane_structure, polygon_area
+
+pytest.importorskip("lampreyib._fluid")
+
+
+def membrane(n=32, sigma=1.0, mu=0.02, **kw):
+    g = Grid(n, n, 1.0 / n)
+    s = membrane_structure(n, sigma=sigma)
+    fl = FluidSolver(g, rho=1.0, mu=mu)
+    return g, s, IBIntegrator(fl, s, **kw)
+
+
+def test_restore_gives_identical_continued_run():
+    g, s, it = membrane(max_strain=None)
+    dt = 0.5 * stiffness_dt_limit(g, s)[0]
+    for _ in range(7):
+        it.step(dt)
+    saved = it.state_dict()
+    for _ in range(9):
+        it.step(dt)
+    _, s2, it2 = membrane()
+    it2.load_state(saved)
+    for _ in range(9):
+        it2.step(dt)
+    assert np.array_equal(it.X, it2.X)
+    assert np.array_equal(it.fluid.u, it2.fluid.u) and np.array_equal(it.fluid.v, it2.fluid.v)
+    assert it.t == it2.t and it.nstep == it2.nstep
+
+
+def test_restore_through_npz_file(tmp_path):
+    g, s, it = membrane()
+    dt = 0.5 * stiffness_dt_limit(g, s)[0]
+    for _ in range(3):
+        it.step(dt)
+    it.save(tmp_path / "ck.npz")
+    for _ in range(4):
+        it.step(dt)
+    _, _, it2 = membrane()
+    it2.restore(tmp_path / "ck.npz")
+    for _ in range(4):
+        it2.step(dt)
+    assert np.array_equal(it.X, it2.X) and np.array_equal(it.fluid.u, it2.fluid.u)
+
+
+def test_blowup_names_time_and_quantity():
+    g, s, it = membrane(sigma=10.0)
+    dtc, _ = stiffness_dt_limit(g, s)
+    with pytest.raises(BlowUp) as e:
+        for _ in range(500):
+            it.step(2.0 * dtc)
+    msg = str(e.value)
+    assert "t = " in msg and "likely cause" in msg
+    assert any(q in msg for q in ("CFL", "non-finite", "strain"))
+    assert isinstance(e.value, LampreyError)
+    assert e.value.t is not None and 0 < e.value.t < 500 * 2.0 * dtc
+
+
+def test_strain_limit_raises():
+    g = Grid(32, 32, 1 / 32)
+    X = np.array([[0.4, 0.5], [0.6, 0.5]])
+    s = Structure(X)
+    s.add_links([0], [1], 1.0, R=0.1)  # stretched 100 % at the start
+    it = IBIntegrator(FluidSolver(g), s, max_strain=0.5, strain_every=1)
+    with pytest.raises(BlowUp, match="strain"):
+        it.step(1e-3)
+
+
+def test_cfl_limit_raises():
+    g = Grid(16, 16, 1 / 16)
+    fl = FluidSolver(g)
+    fl.set_velocity(np.full(g.shape, 100.0), np.zeros(g.shape))
+    it = IBIntegrator(fl, max_cfl=1.0)
+    with pytest.raises(BlowUp, match=r"CFL number .* t = |t = .*CFL"):
+        it.step(0.01)
+
+
+def test_measured_limit_matches_estimate():
+    """The stiff membrane is stable at 0.9 Δt_c and blows up at 1.3 Δt_c (Δt_c from ARPACK);
+    safe_dt (0.8 Δt_c) is stable."""
+    g, s, _ = membrane(sigma=10.0, mu=0.01)
+    dtc, lam = stiffness_dt_limit(g, s)
+    assert lam > 0 and np.isfinite(dtc)
+    sd = safe_dt(g, s)
+    assert abs(sd - 0.8 * dtc) < 1e-3 * dtc
+
+    def stable(dt, steps=300):
+        it = IBIntegrator(FluidSolver(g, rho=1.0, mu=0.01), s)
+        try:
+            for _ in range(steps):
+                it.step(dt)
+        except LampreyError:
+            return False
+        return True
+
+    assert stable(sd)
+    assert stable(0.9 * dtc)
+    assert not stable(1.3 * dtc)
+
+
+def test_membrane_area_conserved_short():
+    g, s, it = membrane()
+    A0 = polygon_area(it.X)
+    dt = 0.5 * stiffness_dt_limit(g, s)[0]
+    for _ in range(200):
+        it.step(dt)
+    assert abs(polygon_area(it.X) / A0 - 1) < 0.01
+    assert np.abs(it.fluid.divergence()).max() < 1e-10
+
+
+def test_free_structure_conserves_fluid_momentum():
+    """Internal forces sum to zero, so the mean fluid velocity (total momentum) stays zero."""
+    g, s, it = membrane(n=24)
+    dt = 0.5 * stiffness_dt_limit(g, s)[0]
+    for _ in range(50):
+        it.step(dt)
+    assert abs(it.fluid.u.mean()) < 1e-14 and abs(it.fluid.v.mean()) < 1e-14
+    assert np.abs(it.F.sum(axis=0)).max() < 1e-10 * np.abs(it.F).max()
+
+
+def test_numpy_reference_backend_matches():
+    g, s, it = membrane(n=24)
+    fl2 = FluidSolver(g, rho=1.0, mu=0.02, backend="numpy")
+    it2 = IBIntegrator(fl2, s, backend="numpy")
+    dt = 0.5 * stiffness_dt_limit(g, s)[0]
+    for _ in range(10):
+        it.step(dt)
+        it2.step(dt)
+    assert np.abs(it.X - it2.X).max() < 1e-12
+    assert np.abs(it.fluid.u - it2.fluid.u).max() < 1e-11 * np.abs(it2.fluid.u).max()
+
+
+def test_force_hook_and_body_force():
+    g = Grid(16, 16, 1 / 16)
+    X = np.array([[0.5, 0.5]])
+    calls = []
+
+    def force_fn(t, X, V):
+        calls.append(t)
+        return np.array([[1e-3, 0.0]])
+
+    def body(u, v, fu, fv):
+        fu += 0.0
+
+    it = IBIntegrator(FluidSolver(g), X=X, force_fn=force_fn, body_force=body)
+    it.step(0.01)
+    it.step(0.01)
+    assert calls == [0.005, 0.015]
+    assert it.fluid.u.mean() > 0 and it.X[0, 0] > 0.5
+
+
+def test_bad_arguments():
+    g = Grid(16, 16, 1 / 16)
+    with pytest.raises(LampreyError):
+        IBIntegrator("fluid")
+    it = IBIntegrator(FluidSolver(g))
+    with pytest.raises(LampreyError):
+        it.step(-1.0)
+    with pytest.raises(LampreyError):
+        safe_dt(g, None)
