@@ -1,0 +1,179 @@
+"""Kinematics of a swimmer from its midline (paper §2.5; MODEL.md §5).
+
+All functions take sampled midlines ``Xm`` (frames, n, 2) at times ``t`` (frames,), head at
+index 0, in any consistent length unit; results are returned in that unit (and in body
+lengths where the name says ``_L``).
+
+- swimming speed U of the (width-weighted) centre of mass, over whole cycles
+- tail-beat amplitude A: distance between the extreme lateral tail-tip positions, lateral to
+  the mean swimming direction and relative to the centre of mass, averaged over cycles
+- body wavelength and wave speed, by tracking opposite-signed curvature peaks along the body
+- neuromechanical phase lag 1 − V_mech / V_act, Re = U L / ν, St = f A / U
+"""
+import numpy as np
+
+from .errors import LampreyError
+
+
+def _check(t, X, name="Xm"):
+    t = np.asarray(t, float)
+    X = np.asarray(X, float)
+    if X.ndim != 3 or X.shape[2] != 2:
+        raise LampreyError(f"{name} must have shape (frames, nodes, 2), got {X.shape}")
+    if t.shape != (X.shape[0],):
+        raise LampreyError(f"t has {t.shape} entries, {name} has {X.shape[0]} frames")
+    if t.size < 3 or np.any(np.diff(t) <= 0):
+        raise LampreyError("t must increase, with at least three frames")
+    if not np.all(np.isfinite(X)):
+        raise LampreyError(f"{name} contains non-finite positions")
+    return t, X
+
+
+def window(t, t0, t1):
+    sel = (t >= t0 - 1e-9) & (t <= t1 + 1e-9)
+    if sel.sum() < 3:
+        raise LampreyError(f"fewer than three frames between t = {t0:g} and {t1:g} s")
+    return sel
+
+
+def centre_of_mass(X, weights=None):
+    """(frames, 2) centre of mass of node positions X (frames, n, 2) with node weights (n,)."""
+    X = np.asarray(X, float)
+    if weights is None:
+        return X.mean(axis=1)
+    w = np.asarray(weights, float)
+    if w.shape != (X.shape[1],) or np.any(w < 0) or w.sum() <= 0:
+        raise LampreyError("weights must be non-negative, one per node, not all zero")
+    return np.tensordot(w / w.sum(), X, axes=([0], [1]))
+
+
+def speed(t, com, t0, t1):
+    """Mean speed |Δcom| / Δt over [t0, t1] and the unit swimming direction."""
+    t = np.asarray(t, float)
+    sel = window(t, t0, t1)
+    c, tt = np.asarray(com, float)[sel], t[sel]
+    d = c[-1] - c[0]
+    dist = float(np.hypot(*d))
+    if dist == 0:
+        raise LampreyError("the body did not move over the analysis window")
+    return dist / float(tt[-1] - tt[0]), d / dist
+
+
+def tail_amplitude(t, tail, com, direction, t0, t1, period=1.0):
+    """Tail-beat amplitude: max − min of the tail tip's lateral excursion (normal to
+    ``direction``, relative to the centre of mass), per cycle in [t0, t1], averaged."""
+    t = np.asarray(t, float)
+    n = np.array([-direction[1], direction[0]])
+    lat = (np.asarray(tail, float) - np.asarray(com, float)) @ n
+    amps = []
+    k = 0
+    while t0 + (k + 1) * period <= t1 + 1e-9:
+        sel = window(t, t0 + k * period, t0 + (k + 1) * period)
+        amps.append(lat[sel].max() - lat[sel].min())
+        k += 1
+    if not amps:
+        raise LampreyError(f"the window {t0:g}–{t1:g} s holds no whole cycle of {period:g} s")
+    return float(np.mean(amps))
+
+
+def curvature(X):
+    """Signed curvature κ(s) (frames, n) and arclength s (frames, n) of polylines X (frames, n, 2),
+    by centred differences in arclength (one-sided at the ends)."""
+    X = np.asarray(X, float)
+    ds = np.hypot(*np.moveaxis(np.diff(X, axis=1), -1, 0))
+    s = np.concatenate([np.zeros((X.shape[0], 1)), np.cumsum(ds, axis=1)], axis=1)
+    x, y = X[..., 0], X[..., 1]
+    xs = np.gradient(x, axis=1) / np.gradient(s, axis=1)
+    ys = np.gradient(y, axis=1) / np.gradient(s, axis=1)
+    xss = np.gradient(xs, axis=1) / np.gradient(s, axis=1)
+    yss = np.gradient(ys, axis=1) / np.gradient(s, axis=1)
+    return (xs * yss - ys * xss) / np.maximum((xs ** 2 + ys ** 2) ** 1.5, 1e-300), s
+
+
+def _smooth(k, width):
+    if width <= 1:
+        return k
+    ker = np.ones(width) / width
+    pad = width // 2
+    kp = np.pad(k, ((0, 0), (pad, pad)), mode="edge")
+    return np.stack([np.convolve(r, ker, mode="valid")[: k.shape[1]] for r in kp])
+
+
+def curvature_peaks(kappa, s, smin, smax, min_rel=0.1):
+    """Local extrema of κ(s) in smin < s < smax for one frame: (positions, signs).
+
+    Extrema weaker than ``min_rel`` × max|κ| in the window are ignored."""
+    sel = (s > smin) & (s < smax)
+    k, ss = kappa[sel], s[sel]
+    if k.size < 3:
+        return np.zeros(0), np.zeros(0)
+    thr = min_rel * np.max(np.abs(k))
+    i = np.arange(1, k.size - 1)
+    mx = (k[i] > k[i - 1]) & (k[i] >= k[i + 1]) & (k[i] > thr)
+    mn = (k[i] < k[i - 1]) & (k[i] <= k[i + 1]) & (k[i] < -thr)
+    idx = i[mx | mn]
+    # parabolic refinement of each extremum's position
+    pos = []
+    for j in idx:
+        a, b, c = k[j - 1], k[j], k[j + 1]
+        den = a - 2 * b + c
+        off = 0.5 * (a - c) / den if den != 0 else 0.0
+        pos.append(ss[j] + off * (ss[j + 1] - ss[j - 1]) / 2)
+    return np.array(pos), np.sign(k[idx])
+
+
+def body_wave(t, Xm, length, t0, t1, smin=0.15, smax=0.95, smooth=5):
+    """Wavelength (length units) and wave speed (length/s) of the body's curvature wave.
+
+    Each frame's curvature extrema between smin·L and smax·L are located; the wavelength is
+    twice the median distance between neighbouring extrema of opposite sign; the wave speed is
+    the median rate at which each extremum moves tailward, found by matching it to the nearest
+    extremum of the same sign in the next frame.
+    """
+    t, Xm = _check(t, Xm)
+    sel = window(t, t0, t1)
+    tt, X = t[sel], Xm[sel]
+    kappa, s = curvature(X)
+    kappa = _smooth(kappa, smooth)
+    halfs, speeds = [], []
+    prev = None
+    for f in range(tt.size):
+        pos, sg = curvature_peaks(kappa[f], s[f], smin * length, smax * length)
+        for a in range(pos.size - 1):
+            if sg[a] != sg[a + 1]:
+                halfs.append(pos[a + 1] - pos[a])
+        if prev is not None:
+            ppos, psg = prev
+            dtf = tt[f] - tt[f - 1]
+            for p_, g_ in zip(pos, sg):
+                cand = ppos[(psg == g_) & (ppos <= p_ + 1e-12)]
+                if cand.size:
+                    d = p_ - cand.max()
+                    if d < 0.25 * length:  # same peak moved tailward by less than a quarter body
+                        speeds.append(d / dtf)
+        prev = (pos, sg)
+    if not halfs or not speeds:
+        raise LampreyError("no travelling curvature wave found on the body in the analysis window")
+    return 2.0 * float(np.median(halfs)), float(np.median(speeds))
+
+
+def summary(t, Xm, length, t0, t1, frequency=1.0, nu=0.01, v_act=None, com=None, tail=None):
+    """All kinematic measures of MODEL.md §5 over [t0, t1] (lengths in the unit of Xm).
+
+    Returns U, U_Ls, A, A_L, wavelength, wavelength_L, wave_speed, wave_speed_Ls, Re, St and,
+    when ``v_act`` (the activation wave speed, length/s) is given, phase_lag.
+    """
+    t, Xm = _check(t, Xm)
+    if com is None:
+        com = centre_of_mass(Xm)
+    if tail is None:
+        tail = Xm[:, -1]
+    U, d = speed(t, com, t0, t1)
+    A = tail_amplitude(t, tail, com, d, t0, t1, 1.0 / frequency)
+    lam, c = body_wave(t, Xm, length, t0, t1)
+    out = {"U": U, "U_Ls": U / length, "A": A, "A_L": A / length, "wavelength": lam,
+           "wavelength_L": lam / length, "wave_speed": c, "wave_speed_Ls": c / length,
+           "Re": U * length / nu, "St": frequency * A / U, "direction": [float(d[0]), float(d[1])]}
+    if v_act is not None:
+        out["phase_lag"] = 1.0 - c / v_act
+    return out

@@ -1,0 +1,100 @@
+"""Energetics and kinematics on synthetic inputs with known answers."""
+import numpy as np
+import pytest
+
+from lampreyib import energetics as en
+from lampreyib import kinematics as kin
+from lampreyib.errors import LampreyError
+
+L = 4 * np.pi
+
+
+def travelling_wave(U=0.5 * L, lam=0.8 * L, f=1.0, a=lambda s: 0.02 * L + 0.04 * s, n=641, T=4.0, fps=50):
+    """Midline swimming along +x at speed U, head at index 0, with y = a(s) sin(2π(s/λ − f t))."""
+    t = np.arange(int(T * fps) + 1) / fps
+    s = np.linspace(0, L, n)
+    X = np.empty((t.size, n, 2))
+    X[..., 0] = U * t[:, None] - s[None, :]
+    X[..., 1] = a(s)[None, :] * np.sin(2 * np.pi * (s[None, :] / lam - f * t[:, None]))
+    return t, X
+
+
+def test_speed_amplitude_strouhal_reynolds():
+    """Constant envelope a and λ = L: COM moves straight at U, the tail tip sweeps ±a, so A = 2a."""
+    a = 0.06 * L
+    t, X = travelling_wave(lam=L, a=lambda s: np.full_like(s, a), fps=100)
+    out = kin.summary(t, X, L, 1.0, 4.0, frequency=1.0, nu=0.01, v_act=1.0 * L)
+    assert out["U_Ls"] == pytest.approx(0.5, rel=1e-6)
+    assert out["A"] == pytest.approx(2 * a, rel=2e-3)
+    assert out["St"] == pytest.approx(2 * a / (0.5 * L), rel=2e-3)
+    assert out["Re"] == pytest.approx(0.5 * L * L / 0.01, rel=1e-6)
+    assert out["direction"] == pytest.approx([1.0, 0.0], abs=1e-9)
+
+
+@pytest.mark.parametrize("lam_L,f", [(0.8, 1.0), (0.67, 1.0), (1.0, 0.8)])
+def test_wavelength_and_wave_speed(lam_L, f):
+    """A small-amplitude travelling wave (arclength ≈ x-extent): wavelength and wave speed λf
+    within 1%, and the phase lag 1 − V_mech/V_act from the measured speed."""
+    lam = lam_L * L
+    t, X = travelling_wave(lam=lam, f=f, a=lambda s: np.full_like(s, 0.01 * L), fps=100)
+    w, c = kin.body_wave(t, X, L, 1.0, 4.0)
+    assert w == pytest.approx(lam, rel=0.01)
+    assert c == pytest.approx(lam * f, rel=0.01)
+    out = kin.summary(t, X, L, 1.0, 4.0, frequency=f, v_act=0.93 * L)
+    assert out["phase_lag"] == pytest.approx(1 - c / (0.93 * L), rel=1e-12)
+
+
+def test_wave_speed_with_growing_envelope():
+    """With an amplitude growing fivefold towards the tail, the extrema of curvature are no longer
+    at fixed phases of the wave, so peak tracking (the paper's method) is biased: here the speed
+    comes out about 5% and the wavelength about 7% below λf and λ. The test bounds the bias
+    (8% and 10%) so that a change of method that makes it worse is caught."""
+    lam = 0.8 * L
+    t, X = travelling_wave(lam=lam, a=lambda s: 0.01 * L + 0.04 * s, fps=100)
+    w, c = kin.body_wave(t, X, L, 1.0, 4.0)
+    assert c == pytest.approx(lam, rel=0.08)
+    assert w == pytest.approx(lam, rel=0.10)
+
+
+def test_curvature_of_circle():
+    th = np.linspace(0, np.pi, 400)
+    X = np.stack([3 * np.cos(th), 3 * np.sin(th)], axis=-1)[None]
+    k, s = kin.curvature(X)
+    np.testing.assert_allclose(k[0, 2:-2], 1 / 3, rtol=1e-4)
+    assert s[0, -1] == pytest.approx(3 * np.pi, rel=1e-4)
+
+
+def test_work_and_cost_of_transport():
+    """A segment with F = F0 (1 + sin ωt)/2 and L = L0 + a cos ωt over whole cycles:
+    analytic W+ and W−; CoT and C_P from their definitions."""
+    t = np.linspace(0, 2, 20001)
+    w = 2 * np.pi
+    F0, a = 100.0, 0.1
+    F = F0 * (1 + np.sin(w * t)) / 2
+    dL = -a * w * np.sin(w * t)
+    P = -F * dL  # = F0 a w (sin + sin²)/2
+    # per cycle: ∫ (sin + sin²) over the positive/negative parts, done numerically on a fine grid
+    tt = np.linspace(0, 1, 200001)
+    p = F0 * a * w * (np.sin(w * tt) + np.sin(w * tt) ** 2) / 2
+    wp = np.trapezoid(np.maximum(p, 0), tt) * 2
+    wn = np.trapezoid(np.minimum(p, 0), tt) * 2
+    r = en.work(t, F[:, None], dL[:, None], 0, 2, omega=0.2)
+    assert r["W_pos"] == pytest.approx(wp, rel=1e-6)
+    assert r["W_neg"] == pytest.approx(wn, rel=1e-6)
+    assert r["W_pos"] + r["W_neg"] == pytest.approx(F0 * a * w / 2 * 0.5 * 2, rel=1e-6)  # net = ∫ sin²
+    c = en.cost_of_transport(t, F[:, None], dL[:, None], U=2.0, body_mass=3.0, perimeter=5.0, t0=0, t1=2)
+    P_mean = (wp + 0.2 * abs(wn)) / 2
+    assert c["P"] == pytest.approx(P_mean, rel=1e-6)
+    assert c["CoT"] == pytest.approx(P_mean / (2.0 * 3.0) * 1e-4, rel=1e-6)
+    assert c["CP"] == pytest.approx(P_mean / (0.5 * 5.0 * 8.0), rel=1e-6)
+
+
+def test_bad_input():
+    t, X = travelling_wave()
+    with pytest.raises(LampreyError, match="frames"):
+        kin.summary(t[:-1], X, L, 1, 3)
+    with pytest.raises(LampreyError, match="omega"):
+        en.work(t, np.ones((t.size, 1)), np.ones((t.size, 1)), 0, 1, omega=-1)
+    with pytest.raises(LampreyError, match="positive"):
+        en.cost_of_transport(t, np.ones((t.size, 1)), np.ones((t.size, 1)), U=0, body_mass=1,
+                             perimeter=1, t0=0, t1=1)
