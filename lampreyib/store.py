@@ -1,0 +1,195 @@
+"""The one run format: HDF5 files that h5py (or any HDF5 reader) opens without lampreyib.
+
+A run directory holds
+    config.json        the exact configuration of the run
+    chunks/NNNNN.h5    output written at each checkpoint (frames since the previous one)
+    checkpoint.npz     the complete state at the last checkpoint (for --resume)
+    run.h5             when the run has finished: every chunk concatenated, plus provenance
+
+Inside an HDF5 file each output group (``nodes``, ``muscle``, ``vorticity``, ``energy`` …)
+holds datasets whose first axis is the frame, and a dataset ``t`` with the frame times.
+Root attributes: ``config`` (JSON), ``provenance`` (JSON: git commit, configuration hash,
+wall time, machine). Every file is written to a temporary name, flushed to disk and renamed,
+so a run killed at any moment leaves only complete files.
+"""
+from __future__ import annotations
+
+import glob
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import LampreyError
+
+CHUNK_DIR = "chunks"
+RUN_FILE = "run.h5"
+CONFIG_FILE = "config.json"
+CHECKPOINT_FILE = "checkpoint.npz"
+
+
+def _h5py():
+    try:
+        import h5py
+    except ImportError as exc:  # pragma: no cover
+        raise LampreyError("h5py is needed to write or read runs (pip install h5py)") from exc
+    return h5py
+
+
+def atomic_write(path, writer):
+    """Call ``writer(tmp_path)`` and move the finished file to ``path`` (fsync + rename)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    try:
+        writer(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, path)
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def config_hash(config: dict) -> str:
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def git_commit(repo=None):
+    """(commit, dirty) of the source tree lampreyib runs from, or (None, None)."""
+    repo = repo or Path(__file__).resolve().parent.parent
+    try:
+        c = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
+                           timeout=10)
+        if c.returncode != 0:
+            return None, None
+        d = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+                           capture_output=True, text=True, timeout=10)
+        return c.stdout.strip(), bool(d.stdout.strip())
+    except (OSError, subprocess.SubprocessError):
+        return None, None
+
+
+def machine():
+    info = {"node": platform.node(), "machine": platform.machine(), "processor": platform.processor(),
+            "cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__}
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    info["cpu"] = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return info
+
+
+def provenance(config, wall_s, extra=None):
+    commit, dirty = git_commit()
+    from . import __version__
+
+    p = {"lampreyib": __version__, "git_commit": commit, "git_dirty": dirty, "config_hash": config_hash(config),
+         "wall_s": float(wall_s), "machine": machine(),
+         "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    if extra:
+        p.update(extra)
+    return p
+
+
+def write_h5(path, groups, attrs=None, compress=True):
+    """Write {group: {name: array}} (+ root attributes, JSON-encoded when not scalars) atomically."""
+    h5py = _h5py()
+
+    def w(tmp):
+        with h5py.File(tmp, "w") as f:
+            for g, dsets in groups.items():
+                grp = f.require_group(g)
+                for k, a in dsets.items():
+                    a = np.asarray(a)
+                    kw = {}
+                    if compress and a.size > 1024:
+                        kw = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+                    grp.create_dataset(k, data=a, **kw)
+            for k, v in (attrs or {}).items():
+                f.attrs[k] = v if isinstance(v, (int, float, str)) else json.dumps(v)
+
+    atomic_write(path, w)
+
+
+def read_h5(path):
+    """{group: {name: array}}, attrs of one file."""
+    h5py = _h5py()
+    out = {}
+    try:
+        with h5py.File(path, "r") as f:
+            for g in f:
+                out[g] = {k: f[g][k][()] for k in f[g]}
+            attrs = {k: f.attrs[k] for k in f.attrs}
+    except OSError as exc:
+        raise LampreyError(f"cannot read {path}: {exc}") from None
+    return out, attrs
+
+
+def chunk_path(run_dir, index):
+    return Path(run_dir) / CHUNK_DIR / f"{index:05d}.h5"
+
+
+def chunk_files(run_dir):
+    return sorted(glob.glob(str(Path(run_dir) / CHUNK_DIR / "[0-9][0-9][0-9][0-9][0-9].h5")))
+
+
+def concatenate(files):
+    groups = {}
+    for fpath in files:
+        g, _ = read_h5(fpath)
+        for name, dsets in g.items():
+            tgt = groups.setdefault(name, {})
+            for k, a in dsets.items():
+                tgt.setdefault(k, []).append(a)
+    return {g: {k: np.concatenate(v, axis=0) for k, v in d.items()} for g, d in groups.items()}
+
+
+class Run:
+    """A stored run, finished (run.h5) or in progress (chunks): ``run[group][name]`` arrays,
+    ``run.config``, ``run.provenance``, ``run.finished``."""
+
+    def __init__(self, run_dir):
+        self.dir = Path(run_dir)
+        if not self.dir.is_dir():
+            raise LampreyError(f"{run_dir} is not a run directory")
+        final = self.dir / RUN_FILE
+        if final.exists():
+            self.groups, attrs = read_h5(final)
+            self.config = json.loads(attrs["config"])
+            self.provenance = json.loads(attrs["provenance"])
+            self.finished = True
+        else:
+            cfg = self.dir / CONFIG_FILE
+            if not cfg.exists():
+                raise LampreyError(f"{run_dir} holds no run (no {RUN_FILE} or {CONFIG_FILE})")
+            self.config = json.loads(cfg.read_text())
+            self.groups = concatenate(chunk_files(self.dir))
+            self.provenance = {}
+            self.finished = False
+
+    def __getitem__(self, group):
+        try:
+            return self.groups[group]
+        except KeyError:
+            raise LampreyError(f"run {self.dir} has no output group {group!r} "
+                               f"(has: {', '.join(sorted(self.groups))})") from None
+
+    def __contains__(self, group):
+        return group in self.groups
