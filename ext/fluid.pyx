@@ -14,13 +14,16 @@ spectral_solve the Helmholtz (CN) solve and the exact discrete (MAC) projection 
 """
 
 cdef extern from "fluid_c.h":
-    void fluid_explicit_rhs(int ny, int nx, const double *u, const double *v, const double *nuo,
-                            const double *nvo, double *fu, double *fv, double *ru, double *rv,
-                            double *nun, double *nvn, double *buf, double h, double dt, double nu,
+    void fluid_explicit_rhs(int ny, int nx, const double *u, const double *v, double *nuh,
+                            double *nvh, double *fu, double *fv, double *ru, double *rv, double *buf, double h, double dt, double nu,
                             double inv_rho, double c_new, double c_old, double ck, int has_force,
                             int zero_force, double *umax_out, double *vmax_out, int *finite_out) nogil
     void fluid_spectral_solve(int ny, int nk, double *uh, double *vh, const double *ax,
                               const double *ay, double idt, double hnu) nogil
+    void fluid_spectral_factors(int ny, int nk, const double *ax, const double *ay, double idt,
+                                double hnu, double *S, double *Q) nogil
+    void fluid_spectral_solve_cached(int ny, int nk, double *uh, double *vh, const double *ax,
+                                     const double *ay, const double *S, const double *Q) nogil
 
 
 def rowbuf_size(Py_ssize_t nx):
@@ -29,22 +32,23 @@ def rowbuf_size(Py_ssize_t nx):
 
 
 def explicit_rhs(double[:, ::1] u, double[:, ::1] v,
-                 double[:, ::1] nu_old, double[:, ::1] nv_old,
+                 double[:, ::1] nu_hist, double[:, ::1] nv_hist,
                  double[:, ::1] fu, double[:, ::1] fv,
                  double[:, ::1] ru, double[:, ::1] rv,
-                 double[:, ::1] nu_new, double[:, ::1] nv_new,
                  double[::1] rowbuf,
                  double h, double dt, double nu, double inv_rho,
                  double c_new, double c_old, double ck, bint has_force, bint zero_force=False):
-    """One pass: N = div(u u) at u and v points into nu_new, nv_new, and
-    r = u/dt + (nu/2) L u - (c_new N + c_old N_old) + f/rho into ru, rv.
+    """One pass: r = u/dt + (nu/2) L u - (c_new N + c_old N_old) + f/rho into ru, rv, with
+    N = div(u u) at the u and v points; nu_hist, nv_hist hold N_old on entry and N on exit.
     rowbuf: scratch of length >= rowbuf_size(nx). zero_force: set fu, fv to 0 after reading
-    them (ready for the next spreading). Returns (max|u|, max|v|, finite)."""
+    them (ready for the next spreading). Returns (max|u|, max|v|, True): non-finite values
+    are not detected here (they reach every point through the step's FFTs; the caller
+    checks the new velocity)."""
     cdef int ny = u.shape[0], nx = u.shape[1]
     cdef double umax = 0.0, vmax = 0.0
     cdef int finite = 1
     cdef double[:, ::1] a
-    for a in (v, nu_old, nv_old, fu, fv, ru, rv, nu_new, nv_new):
+    for a in (v, nu_hist, nv_hist, fu, fv, ru, rv):
         if a.shape[0] != ny or a.shape[1] != nx:
             raise ValueError("explicit_rhs: all arrays must have the shape of u")
     if rowbuf.shape[0] < 9 * (nx + 4):
@@ -52,8 +56,8 @@ def explicit_rhs(double[:, ::1] u, double[:, ::1] v,
     if ny < 2 or nx < 4:
         raise ValueError("explicit_rhs: grid too small")
     with nogil:
-        fluid_explicit_rhs(ny, nx, &u[0, 0], &v[0, 0], &nu_old[0, 0], &nv_old[0, 0], &fu[0, 0], &fv[0, 0],
-                           &ru[0, 0], &rv[0, 0], &nu_new[0, 0], &nv_new[0, 0], &rowbuf[0], h, dt, nu,
+        fluid_explicit_rhs(ny, nx, &u[0, 0], &v[0, 0], &nu_hist[0, 0], &nv_hist[0, 0], &fu[0, 0], &fv[0, 0],
+                           &ru[0, 0], &rv[0, 0], &rowbuf[0], h, dt, nu,
                            inv_rho, c_new, c_old, ck, has_force, zero_force, &umax, &vmax, &finite)
     return umax, vmax, bool(finite)
 
@@ -70,3 +74,27 @@ def spectral_solve(double complex[:, ::1] uh, double complex[:, ::1] vh,
     with nogil:
         fluid_spectral_solve(ny, nk, <double *> &uh[0, 0], <double *> &vh[0, 0], <const double *> &ax[0],
                              <const double *> &ay[0], idt, hnu)
+
+
+def spectral_factors(double complex[::1] ax, double complex[::1] ay, double idt, double hnu,
+                     double[:, ::1] S, double[:, ::1] Q):
+    """Fill S = 1/(1/dt + (nu/2) l) and Q = S/l (0 at l = 0), l = |ax|^2 + |ay|^2, shape (ny, nk)."""
+    cdef int ny = ay.shape[0], nk = ax.shape[0]
+    if S.shape[0] != ny or S.shape[1] != nk or Q.shape[0] != ny or Q.shape[1] != nk:
+        raise ValueError("spectral_factors: S and Q must have shape (len(ay), len(ax))")
+    with nogil:
+        fluid_spectral_factors(ny, nk, <const double *> &ax[0], <const double *> &ay[0], idt, hnu, &S[0, 0],
+                               &Q[0, 0])
+
+
+def spectral_solve_cached(double complex[:, ::1] uh, double complex[:, ::1] vh,
+                          double complex[::1] ax, double complex[::1] ay,
+                          double[:, ::1] S, double[:, ::1] Q):
+    """spectral_solve with the factors of spectral_factors (no divisions; same result to round-off)."""
+    cdef int ny = uh.shape[0], nk = uh.shape[1]
+    if (vh.shape[0] != ny or vh.shape[1] != nk or ax.shape[0] != nk or ay.shape[0] != ny
+            or S.shape[0] != ny or S.shape[1] != nk or Q.shape[0] != ny or Q.shape[1] != nk):
+        raise ValueError("spectral_solve_cached: shapes disagree")
+    with nogil:
+        fluid_spectral_solve_cached(ny, nk, <double *> &uh[0, 0], <double *> &vh[0, 0], <const double *> &ax[0],
+                                    <const double *> &ay[0], &S[0, 0], &Q[0, 0])

@@ -3,15 +3,32 @@
  * u[j, i] at (i h, (j+1/2) h), v[j, i] at ((i+1/2) h, j h).
  *
  * fluid_explicit_rhs: advection N = div(u u) in conservative flux form with kappa-scheme face
- * values, r = u/dt + (nu/2) L u - (c_new N + c_old N_old) + f/rho, in one pass. Each row's
+ * values (nuh, nvh: N of the previous step in, this step's N out), r = u/dt + (nu/2) L u - (c_new N + c_old N_old) + f/rho, in one pass. Each row's
  * needed neighbours are copied into padded row buffers so that the inner loops have no
  * branches (and vectorise).
  */
 #include <math.h>
 #include <string.h>
+#include <stddef.h>
+#include <stdint.h>
 #include "fluid_c.h"
 
-static inline double face(double a, double qm, double q0, double q1, double q2, double ck)
+/* No code here relies on floating-point traps; letting the compiler assume so allows it to
+ * if-convert and vectorise the inner loops (measured ~25% faster). NaN and inf are still
+ * propagated and detected. */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC optimize("no-trapping-math")
+#endif
+
+/* The explicit pass is compiled twice, for AVX2+FMA and for the baseline x86-64, and the
+ * CPU's features pick one at the first call (GCC/Clang on x86-64; elsewhere the baseline). */
+#if defined(__GNUC__) && defined(__x86_64__)
+#define DISPATCH_AVX2 1
+#else
+#define DISPATCH_AVX2 0
+#endif
+
+static inline __attribute__((always_inline)) double face(double a, double qm, double q0, double q1, double q2, double ck)
 {
     double c = 0.5 * (q0 + q1);
     double cl = qm - 2.0 * q0 + q1;
@@ -23,7 +40,7 @@ static inline double face(double a, double qm, double q0, double q1, double q2, 
 }
 
 /* dst[0..nx+3] = src[nx-2], src[nx-1], src[0..nx-1], src[0], src[1] : index i -> dst[i+2] */
-static inline void pad_row(double *restrict dst, const double *restrict src, int nx)
+static inline __attribute__((always_inline)) void pad_row(double *restrict dst, const double *restrict src, int nx)
 {
     dst[0] = src[nx - 2];
     dst[1] = src[nx - 1];
@@ -32,12 +49,75 @@ static inline void pad_row(double *restrict dst, const double *restrict src, int
     dst[nx + 3] = src[1];
 }
 
-void fluid_explicit_rhs(int ny, int nx,
+static inline __attribute__((always_inline)) void row_fluxes(ptrdiff_t nx, const double *restrict U, const double *restrict V,
+                       const double *restrict VP, const double *restrict urm, const double *restrict ur,
+                       const double *restrict urp, const double *restrict urp2,
+                       const double *restrict vrm, const double *restrict vr,
+                       const double *restrict vrp, const double *restrict vrp2, double ck,
+                       double *restrict FX, double *restrict FY, double *restrict GX, double *restrict GY)
+{
+    for (ptrdiff_t i = 0; i < nx; i++) {
+        /* u-flux in x at cell centre (i+1/2, j+1/2) */
+        double a = 0.5 * (U[i] + U[i + 1]);
+        FX[i] = face(a, U[i - 1], U[i], U[i + 1], U[i + 2], ck);
+        /* u-flux in y at corner (i, j+1) */
+        double b = 0.5 * (VP[i - 1] + VP[i]);
+        FY[i] = face(b, urm[i], ur[i], urp[i], urp2[i], ck);
+        /* v-flux in x at corner (i, j) */
+        a = 0.5 * (urm[i] + ur[i]);
+        GX[i] = face(a, V[i - 2], V[i - 1], V[i], V[i + 1], ck);
+        /* v-flux in y at cell centre (i+1/2, j+1/2) */
+        b = 0.5 * (vr[i] + vrp[i]);
+        GY[i] = face(b, vrm[i], vr[i], vrp[i], vrp2[i], ck);
+    }
+}
+
+/* max(m, bits of |q_i|): the IEEE-754 bit patterns of non-negative doubles order like the
+ * numbers, and NaN/inf patterns lie above every finite one, so one integer max (which
+ * vectorises, unlike a floating max that must honour NaN) gives max|q| and the finite test. */
+static inline __attribute__((always_inline)) int64_t row_absmax_bits(ptrdiff_t nx, const double *restrict q,
+                                                                     int64_t m)
+{
+    for (ptrdiff_t i = 0; i < nx; i++) {
+        int64_t b;
+        memcpy(&b, q + i, sizeof b);
+        b &= INT64_MAX;
+        m = b > m ? b : m;
+    }
+    return m;
+}
+
+static inline __attribute__((always_inline)) void row_rhs(ptrdiff_t nx, const double *restrict U, const double *restrict V,
+                    const double *restrict urm, const double *restrict urp,
+                    const double *restrict vrm, const double *restrict vrp,
+                    const double *restrict FX, const double *restrict FYH, const double *restrict FYL,
+                    const double *restrict GX, const double *restrict GYH, const double *restrict GYL,
+                    double *nuhr, double *nvhr,
+                    double ih, double idt, double hnu, double c_new, double c_old,
+                    double *restrict rur, double *restrict rvr,
+                    int64_t *umax, int64_t *vmax)
+{
+    for (ptrdiff_t i = 0; i < nx; i++) {
+        double nlu = (FX[i + 1] - FX[i] + FYH[i] - FYL[i]) * ih;
+        double nlv = (GX[i + 1] - GX[i] + GYH[i] - GYL[i]) * ih;
+        double x = U[i];
+        double lap = U[i - 1] + U[i + 1] + urm[i] + urp[i] - 4.0 * x;
+        rur[i] = x * idt + hnu * lap - (c_new * nlu + c_old * nuhr[i]);
+        nuhr[i] = nlu;
+        double y = V[i];
+        lap = V[i - 1] + V[i + 1] + vrm[i] + vrp[i] - 4.0 * y;
+        rvr[i] = y * idt + hnu * lap - (c_new * nlv + c_old * nvhr[i]);
+        nvhr[i] = nlv;
+    }
+    *umax = row_absmax_bits(nx, U, *umax);
+    *vmax = row_absmax_bits(nx, V, *vmax);
+}
+
+static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int nx,
                         const double *restrict u, const double *restrict v,
-                        const double *restrict nuo, const double *restrict nvo,
+                        double *nuh, double *nvh,
                         double *restrict fu, double *restrict fv,
                         double *restrict ru, double *restrict rv,
-                        double *restrict nun, double *restrict nvn,
                         double *restrict buf,
                         double h, double dt, double nu, double inv_rho,
                         double c_new, double c_old, double ck, int has_force, int zero_force,
@@ -52,8 +132,9 @@ void fluid_explicit_rhs(int ny, int nx,
     double *fylo = buf + 5 * P, *fyhi = buf + 6 * P;
     double *gylo = buf + 7 * P, *gyhi = buf + 8 * P;
     const double ih = 1.0 / h, idt = 1.0 / dt, hnu = 0.5 * nu / (h * h);
-    double umax = 0.0, vmax = 0.0, bad = 0.0;
-    int i, j;
+    int64_t umax = 0, vmax = 0;
+    ptrdiff_t i;
+    int j;
 
     /* prologue: u-flux in y at corner row 0, v-flux in y at centre row -1 */
     {
@@ -80,43 +161,14 @@ void fluid_explicit_rhs(int ny, int nx,
         pad_row(uj, ur, nx);
         pad_row(vj, vr, nx);
         pad_row(vjp, vrp, nx);
-        for (i = 0; i < nx; i++) {
-            const int k = i + 2; /* padded index of i */
-            /* u-flux in x at cell centre (i+1/2, j+1/2) */
-            double a = 0.5 * (uj[k] + uj[k + 1]);
-            fx[i + 1] = face(a, uj[k - 1], uj[k], uj[k + 1], uj[k + 2], ck);
-            /* u-flux in y at corner (i, j+1) */
-            double b = 0.5 * (vjp[k - 1] + vjp[k]);
-            fyhi[i] = face(b, urm[i], ur[i], urp[i], urp2[i], ck);
-            /* v-flux in x at corner (i, j) */
-            a = 0.5 * (urm[i] + ur[i]);
-            gx[i] = face(a, vj[k - 2], vj[k - 1], vj[k], vj[k + 1], ck);
-            /* v-flux in y at cell centre (i+1/2, j+1/2) */
-            b = 0.5 * (vr[i] + vrp[i]);
-            gyhi[i] = face(b, vrm[i], vr[i], vrp[i], vrp2[i], ck);
-        }
+        row_fluxes(nx, uj + 2, vj + 2, vjp + 2, urm, ur, urp, urp2, vrm, vr, vrp, vrp2, ck,
+                   fx + 1, fyhi, gx, gyhi);
         fx[0] = fx[nx];
         gx[nx] = gx[0];
         double *rur = ru + (size_t)j * nx, *rvr = rv + (size_t)j * nx;
-        double *nur = nun + (size_t)j * nx, *nvr = nvn + (size_t)j * nx;
-        const double *nuor = nuo + (size_t)j * nx, *nvor = nvo + (size_t)j * nx;
-        for (i = 0; i < nx; i++) {
-            const int k = i + 2;
-            double nlu = (fx[i + 1] - fx[i] + fyhi[i] - fylo[i]) * ih;
-            double nlv = (gx[i + 1] - gx[i] + gyhi[i] - gylo[i]) * ih;
-            double x = uj[k];
-            double lap = uj[k - 1] + uj[k + 1] + urm[i] + urp[i] - 4.0 * x;
-            rur[i] = x * idt + hnu * lap - (c_new * nlu + c_old * nuor[i]);
-            nur[i] = nlu;
-            umax = fmax(umax, fabs(x));
-            bad += 0.0 * x;
-            x = vj[k];
-            lap = vj[k - 1] + vj[k + 1] + vrm[i] + vrp[i] - 4.0 * x;
-            rvr[i] = x * idt + hnu * lap - (c_new * nlv + c_old * nvor[i]);
-            nvr[i] = nlv;
-            vmax = fmax(vmax, fabs(x));
-            bad += 0.0 * x;
-        }
+        double *nuhr = nuh + (size_t)j * nx, *nvhr = nvh + (size_t)j * nx;
+        row_rhs(nx, uj + 2, vj + 2, urm, urp, vrm, vrp, fx, fyhi, fylo, gx, gyhi, gylo, nuhr, nvhr, ih, idt, hnu,
+                c_new, c_old, rur, rvr, &umax, &vmax);
         if (has_force) {
             double *fur = fu + (size_t)j * nx, *fvr = fv + (size_t)j * nx;
             for (i = 0; i < nx; i++) {
@@ -131,9 +183,12 @@ void fluid_explicit_rhs(int ny, int nx,
         double *t = fylo; fylo = fyhi; fyhi = t;
         t = gylo; gylo = gyhi; gyhi = t;
     }
-    *umax_out = umax;
-    *vmax_out = vmax;
-    *finite_out = (bad == 0.0);
+    {
+        const int64_t inf_bits = INT64_C(0x7ff0000000000000);
+        memcpy(umax_out, &umax, sizeof umax);
+        memcpy(vmax_out, &vmax, sizeof vmax);
+        *finite_out = umax < inf_bits && vmax < inf_bits;
+    }
 }
 
 /* In place on the rfft2 coefficients (interleaved re, im; shape (ny, nk)):
@@ -152,7 +207,7 @@ void fluid_spectral_solve(int ny, int nk, double *restrict uh, double *restrict 
             const double ar = ax[2 * k], ai = ax[2 * k + 1];
             const double l = ar * ar + ai * ai + ly; /* -L >= 0 */
             const double s = 1.0 / (idt + hnu * l);
-            const double il = l > 0.0 ? 1.0 / l : 0.0;
+            const double il = 1.0 / (l + (l == 0.0 ? 1.0 : 0.0)); /* l = 0 only at k = 0, where d = 0 */
             const double xr = ur[2 * k], xi = ur[2 * k + 1];
             const double yr = vr[2 * k], yi = vr[2 * k + 1];
             /* d = a x + b y ; phi = -d s / l ; new = s x + conj(a) phi */
@@ -165,4 +220,101 @@ void fluid_spectral_solve(int ny, int nk, double *restrict uh, double *restrict 
             vr[2 * k + 1] = s * yi + br * pi - bi * pr;
         }
     }
+}
+
+#define RHS_ARGS int ny, int nx, const double *restrict u, const double *restrict v, \
+    double *nuh, double *nvh, double *restrict fu, double *restrict fv, double *restrict ru, \
+    double *restrict rv, double *restrict buf, double h, double dt, double nu, double inv_rho, \
+    double c_new, double c_old, double ck, int has_force, int zero_force, double *umax_out, \
+    double *vmax_out, int *finite_out
+#define RHS_CALL ny, nx, u, v, nuh, nvh, fu, fv, ru, rv, buf, h, dt, nu, inv_rho, c_new, c_old, ck, \
+    has_force, zero_force, umax_out, vmax_out, finite_out
+
+__attribute__((noinline)) static void explicit_rhs_default(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
+
+#if DISPATCH_AVX2
+__attribute__((target("avx2,fma"), noinline)) static void explicit_rhs_avx2(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
+#endif
+
+void fluid_explicit_rhs(RHS_ARGS)
+{
+#if DISPATCH_AVX2
+    static int have_avx2 = -1;
+    if (have_avx2 < 0) {
+        __builtin_cpu_init();
+        have_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    }
+    if (have_avx2) {
+        explicit_rhs_avx2(RHS_CALL);
+        return;
+    }
+#endif
+    explicit_rhs_default(RHS_CALL);
+}
+
+/* The same solve with the real factors precomputed for one dt:
+ * S[j, k] = 1 / (1/dt + (nu/2) l), Q[j, k] = S / l (0 at l = 0), l = |ax_k|^2 + |ay_j|^2. */
+void fluid_spectral_factors(int ny, int nk, const double *restrict ax, const double *restrict ay,
+                            double idt, double hnu, double *restrict S, double *restrict Q)
+{
+    for (int j = 0; j < ny; j++) {
+        const double ly = ay[2 * j] * ay[2 * j] + ay[2 * j + 1] * ay[2 * j + 1];
+        for (int k = 0; k < nk; k++) {
+            const double l = ax[2 * k] * ax[2 * k] + ax[2 * k + 1] * ax[2 * k + 1] + ly;
+            const double sv = 1.0 / (idt + hnu * l);
+            S[(size_t)j * nk + k] = sv;
+            Q[(size_t)j * nk + k] = l > 0.0 ? sv / l : 0.0;
+        }
+    }
+}
+
+static inline __attribute__((always_inline)) void spectral_cached_body(
+    int ny, int nk, double *restrict uh, double *restrict vh, const double *restrict ax,
+    const double *restrict ay, const double *restrict S, const double *restrict Q)
+{
+    for (int j = 0; j < ny; j++) {
+        const double br = ay[2 * j], bi = ay[2 * j + 1];
+        double *restrict ur = uh + (size_t)2 * j * nk, *restrict vr = vh + (size_t)2 * j * nk;
+        const double *restrict Sr = S + (size_t)j * nk, *restrict Qr = Q + (size_t)j * nk;
+        for (int k = 0; k < nk; k++) {
+            const double ar = ax[2 * k], ai = ax[2 * k + 1];
+            const double s = Sr[k], q = Qr[k];
+            const double xr = ur[2 * k], xi = ur[2 * k + 1];
+            const double yr = vr[2 * k], yi = vr[2 * k + 1];
+            const double pr = -q * (ar * xr - ai * xi + br * yr - bi * yi);
+            const double pi = -q * (ar * xi + ai * xr + br * yi + bi * yr);
+            ur[2 * k] = s * xr + ar * pr + ai * pi;
+            ur[2 * k + 1] = s * xi + ar * pi - ai * pr;
+            vr[2 * k] = s * yr + br * pr + bi * pi;
+            vr[2 * k + 1] = s * yi + br * pi - bi * pr;
+        }
+    }
+}
+
+#define SP_ARGS int ny, int nk, double *restrict uh, double *restrict vh, const double *restrict ax, \
+    const double *restrict ay, const double *restrict S, const double *restrict Q
+#define SP_CALL ny, nk, uh, vh, ax, ay, S, Q
+
+__attribute__((noinline)) static void spectral_cached_default(SP_ARGS) { spectral_cached_body(SP_CALL); }
+#if DISPATCH_AVX2
+__attribute__((target("avx2,fma"), noinline)) static void spectral_cached_avx2(SP_ARGS)
+{
+    spectral_cached_body(SP_CALL);
+}
+#endif
+
+void fluid_spectral_solve_cached(SP_ARGS)
+{
+#if DISPATCH_AVX2
+    static int have_avx2 = -1;
+    if (have_avx2 < 0) {
+        __builtin_cpu_init();
+        have_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    }
+    if (have_avx2) {
+        spectral_cached_avx2(SP_CALL);
+        return;
+    }
+#endif
+    spectral_cached_default(SP_CALL);
 }

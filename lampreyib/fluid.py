@@ -24,7 +24,8 @@ Discretisation
   solve and the projection are done together in Fourier space with the symbols of the MAC
   operators, so the new velocity is discretely divergence-free (D u = 0 with the MAC
   divergence) to round-off. Second order in space and time.
-* Cost: one rfft2 and one irfft2 per velocity component per step (scipy.fft, one worker).
+* Cost: one forward and one inverse real 2-D FFT per velocity component per step (scipy.fft,
+  one worker).
 
 The hot loops are Cython (``lampreyib._fluid``); :func:`explicit_rhs_numpy` and
 :func:`spectral_solve_numpy` are the NumPy reference of the same step
@@ -228,6 +229,14 @@ def fringe_force(grid, rho, x0, x1, sigma, U=1.0, V=0.0, ramp=None):
 # ----------------------------------------------------------------------------------------
 
 
+def _irfft2(a, nx):
+    """scipy.fft.irfft2(a, s=(ny, nx)) computed as ifft along y then irfft along x, both
+    allowed to overwrite their input (a is consumed): the same transform, ~25% faster here
+    than scipy's irfft2, which copies its input."""
+    return sfft.irfft(sfft.ifft(a, axis=0, overwrite_x=True, workers=1), n=nx, axis=1, overwrite_x=True,
+                      workers=1)
+
+
 class FluidSolver:
     """The fluid state (u, v and the previous advection term for AB2) on a periodic MAC grid,
     advanced by :meth:`step`.
@@ -261,8 +270,6 @@ class FluidSolver:
         self.v = np.zeros(shp)
         self.nu_old = np.zeros(shp)
         self.nv_old = np.zeros(shp)
-        self._nu_new = np.zeros(shp)
-        self._nv_new = np.zeros(shp)
         self._ru = np.zeros(shp)
         self._rv = np.zeros(shp)
         self._rowbuf = np.zeros(9 * (grid.nx + 4))
@@ -271,6 +278,8 @@ class FluidSolver:
         self.nstep = 0
         self.last_umax = 0.0
         self.last_vmax = 0.0
+        self._dt_pending = None
+        self._factors_dt = None  # dt of the cached spectral factors
 
     # -- state ------------------------------------------------------------------------
     def set_velocity(self, u, v):
@@ -333,57 +342,81 @@ class FluidSolver:
         return (float(np.abs(self.u).max()) + float(np.abs(self.v).max())) * dt / self.grid.h
 
     # -- the step ---------------------------------------------------------------------
-    def step(self, dt, fu=None, fv=None, zero_force=False):
+    def step(self, dt, fu=None, fv=None):
         """Advance the velocity by dt with the body force density (fu, fv) (on the u and v
-        points, held constant over the step; None for none). zero_force: set fu, fv to zero
-        once read (the integrator reuses them as spreading buffers). Returns (max|u|, max|v|,
-        finite) of the velocity at the *start* of the step (by-products of the advection pass)."""
+        points, held constant over the step; None for none). Returns (max|u|, max|v|) of the
+        velocity at the *start* of the step (by-products of the advection pass) and whether
+        the *new* velocity is finite."""
+        ru, rv, umax, vmax = self.begin_step(dt)
+        if fu is not None:
+            inv = 1.0 / self.rho
+            ru += inv * fu
+            rv += inv * fv
+        finite = self.end_step()
+        return umax, vmax, finite
+
+    def begin_step(self, dt):
+        """First half of :meth:`step`: the explicit right-hand side
+        r = u/dt + (ν/2) L u − AB2(N) on the u and v points, returned as (ru, rv, max|u|,
+        max|v|). The caller may add a force density divided by ρ to ru, rv in place (the IB
+        integrator spreads F/ρ straight into them) before calling :meth:`end_step`."""
         dt = float(dt)
+        if not (dt > 0.0):
+            raise LampreyError(f"dt must be positive, got {dt!r}")
         if self.dt_old > 0.0:
             r = dt / self.dt_old
             c_new, c_old = 1.0 + 0.5 * r, -0.5 * r
         else:
             c_new, c_old = 1.0, 0.0
         g = self.grid
-        has_force = fu is not None
         if self.backend == "cython":
-            if has_force:
-                fu_ = fu
-                fv_ = fv
-            else:
-                fu_ = fv_ = self._ru  # not read
-            umax, vmax, finite = _fluid.explicit_rhs(
-                self.u, self.v, self.nu_old, self.nv_old, fu_, fv_, self._ru, self._rv,
-                self._nu_new, self._nv_new, self._rowbuf, g.h, dt, self.nu, 1.0 / self.rho,
-                c_new, c_old, self.ck, has_force, zero_force)
-            ru, rv = self._ru, self._rv
-            uh = sfft.rfft2(ru, workers=1)
-            vh = sfft.rfft2(rv, workers=1)
-            _fluid.spectral_solve(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
-            self._nu_new, self.nu_old = self.nu_old, self._nu_new
-            self._nv_new, self.nv_old = self.nv_old, self._nv_new
+            umax, vmax, _ = _fluid.explicit_rhs(
+                self.u, self.v, self.nu_old, self.nv_old, self._ru, self._rv, self._ru, self._rv,
+                self._rowbuf, g.h, dt, self.nu, 1.0 / self.rho, c_new, c_old, self.ck, False, False)
         else:
-            ru, rv, n_u, n_v, umax, vmax, finite = explicit_rhs_numpy(
-                self.u, self.v, self.nu_old, self.nv_old, fu, fv, g.h, dt, self.nu, 1.0 / self.rho,
+            ru, rv, n_u, n_v, umax, vmax, _ = explicit_rhs_numpy(
+                self.u, self.v, self.nu_old, self.nv_old, None, None, g.h, dt, self.nu, 1.0 / self.rho,
                 c_new, c_old, self.ck)
-            if has_force and zero_force:
-                fu.fill(0.0)
-                fv.fill(0.0)
-            uh = sfft.rfft2(ru, workers=1)
-            vh = sfft.rfft2(rv, workers=1)
-            uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
+            self._ru[...] = ru
+            self._rv[...] = rv
             self.nu_old, self.nv_old = n_u, n_v
-        self.u = sfft.irfft2(uh, s=g.shape, workers=1)
-        self.v = sfft.irfft2(vh, s=g.shape, workers=1)
+        self._dt_pending = dt
+        self.last_umax, self.last_vmax = umax, vmax
+        return self._ru, self._rv, umax, vmax
+
+    def end_step(self):
+        """Second half of :meth:`step`: FFTs, Helmholtz solve + projection, inverse FFTs;
+        advances t. Returns whether the new velocity is finite."""
+        dt = self._dt_pending
+        if dt is None:
+            raise LampreyError("end_step called without begin_step")
+        g = self.grid
+        uh = sfft.rfft2(self._ru, workers=1)
+        vh = sfft.rfft2(self._rv, workers=1)
+        if self.backend == "cython":
+            if self._factors_dt != dt:
+                nk = g.nx // 2 + 1
+                self._S = np.empty((g.ny, nk))
+                self._Q = np.empty((g.ny, nk))
+                _fluid.spectral_factors(g.ax, g.ay, 1.0 / dt, 0.5 * self.nu, self._S, self._Q)
+                self._factors_dt = dt
+            _fluid.spectral_solve_cached(uh, vh, g.ax, g.ay, self._S, self._Q)
+        else:
+            uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
+        self.u = _irfft2(uh, g.nx)
+        self.v = _irfft2(vh, g.nx)
+        # a non-finite value anywhere reaches every point through the FFTs: one row suffices
+        finite = bool(np.isfinite(self.u[0].sum() + self.v[0].sum()))
         self.dt_old = dt
+        self._dt_pending = None
         self.t += dt
         self.nstep += 1
-        self.last_umax, self.last_vmax = umax, vmax
-        return umax, vmax, finite
+        return finite
 
 
 def fft_floor(grid, repeat=200):
-    """Time (ms) of the FFTs one fluid step performs (2 rfft2 + 2 irfft2 on (ny, nx) arrays)."""
+    """Time (ms) of the FFTs one fluid step performs: 2 rfft2 + 2 inverse (:func:`_irfft2`)
+    on (ny, nx) arrays, the same calls as :meth:`FluidSolver.end_step`, best of several."""
     import time
 
     a = np.random.default_rng(0).standard_normal(grid.shape)
@@ -394,7 +427,7 @@ def fft_floor(grid, repeat=200):
         for _ in range(20):
             ah = sfft.rfft2(a, workers=1)
             bh = sfft.rfft2(b, workers=1)
-            sfft.irfft2(ah, s=grid.shape, workers=1)
-            sfft.irfft2(bh, s=grid.shape, workers=1)
+            _irfft2(ah, grid.nx)
+            _irfft2(bh, grid.nx)
         best = min(best, (time.perf_counter() - t0) / 20)
     return best * 1e3

@@ -158,6 +158,19 @@ class IBIntegrator:
         h = g.h
         u0, v0 = fl.u, fl.v
         have_nodes = self.n_nodes > 0
+        t_start, step_start = fl.t, fl.nstep
+        ru, rv, umax, vmax = fl.begin_step(dt)
+        # umax, vmax describe u^n, the velocity at the start of this step
+        cfl = (umax + vmax) * dt / h
+        if not (cfl <= self.max_cfl):
+            fl._dt_pending = None
+            if not np.isfinite(cfl):
+                self._fail(dt, "non-finite fluid velocity", np.nan, self._dt_hint(), t=t_start, step=step_start)
+            self._fail(dt, f"CFL number {cfl:.3g} above the limit {self.max_cfl:g} (max|u| = {umax:.4g}, "
+                       f"max|v| = {vmax:.4g})", cfl,
+                       "flow too fast for dt (reduce dt)" if not have_nodes else
+                       "dt too large, or an unstable structure (check dt against safe_dt) driving the flow",
+                       t=t_start, step=step_start)
         try:
             if have_nodes:
                 U0 = ib.interp_mac(u0, v0, self.X, h, kind=self.kind, backend=self.backend)
@@ -167,25 +180,24 @@ class IBIntegrator:
                     F = np.ascontiguousarray(self.force_fn(th, Xh, U0), dtype=np.float64)
                 else:
                     F = self._structure_forces(Xh)
-                ib.spread_mac(Xh, F, g.shape, h, out_u=self._fu, out_v=self._fv, kind=self.kind,
-                              backend=self.backend)
+                # spread F/ρ straight into the right-hand side (force density / ρ)
+                ib.spread_mac(Xh, F * (1.0 / fl.rho) if fl.rho != 1.0 else F, g.shape, h, out_u=ru, out_v=rv,
+                              kind=self.kind, backend=self.backend)
             if self.body_force is not None:
+                self._fu.fill(0.0)
+                self._fv.fill(0.0)
                 self.body_force(u0, v0, self._fu, self._fv)
+                ru += self._fu * (1.0 / fl.rho)
+                rv += self._fv * (1.0 / fl.rho)
         except BlowUp:
+            fl._dt_pending = None
             raise
         except LampreyError as exc:
+            fl._dt_pending = None
             self._fail(dt, f"non-finite values ({exc})", np.nan, self._dt_hint())
-        umax, vmax, finite = fl.step(dt, self._fu, self._fv, zero_force=True)
-        # umax, vmax, finite describe u^n, the velocity at the start of this step
+        finite = fl.end_step()
         if not finite:
-            self._fail(dt, "non-finite fluid velocity", np.nan, self._dt_hint(), t=fl.t - dt, step=fl.nstep - 1)
-        cfl = (umax + vmax) * dt / h
-        if cfl > self.max_cfl:
-            self._fail(dt, f"CFL number {cfl:.3g} above the limit {self.max_cfl:g} (max|u| = {umax:.4g}, "
-                       f"max|v| = {vmax:.4g})", cfl,
-                       "flow too fast for dt (reduce dt)" if not have_nodes else
-                       "dt too large, or an unstable structure (check dt against safe_dt) driving the flow",
-                       t=fl.t - dt, step=fl.nstep - 1)
+            self._fail(dt, "non-finite fluid velocity", np.nan, self._dt_hint())
         if have_nodes:
             try:
                 Uh = ib.interp_mac(u0, v0, Xh, h, kind=self.kind, backend=self.backend)

@@ -139,10 +139,10 @@ def test_kernels_individually_match_reference():
     g = Grid(24, 20, 0.3)
     rng = np.random.default_rng(7)
     u, v, nuo, nvo, fu, fv = (rng.standard_normal(g.shape) for _ in range(6))
-    ru, rv, nun, nvn = (np.zeros(g.shape) for _ in range(4))
+    ru, rv = np.zeros(g.shape), np.zeros(g.shape)
     buf = np.zeros(_fluid.rowbuf_size(g.nx))
-    fu0, fv0 = fu.copy(), fv.copy()
-    umax, vmax, fin = _fluid.explicit_rhs(u, v, nuo, nvo, fu, fv, ru, rv, nun, nvn, buf, g.h, 0.01, 0.1, 0.5,
+    fu0, fv0, nun, nvn = fu.copy(), fv.copy(), nuo.copy(), nvo.copy()
+    umax, vmax, fin = _fluid.explicit_rhs(u, v, nun, nvn, fu, fv, ru, rv, buf, g.h, 0.01, 0.1, 0.5,
                                           1.5, -0.5, 1.0 / 6.0, True, True)
     ref = fluid.explicit_rhs_numpy(u, v, nuo, nvo, fu0, fv0, g.h, 0.01, 0.1, 0.5, 1.5, -0.5, 1.0 / 6.0)
     assert np.allclose(ru, ref[0], rtol=0, atol=1e-11 * np.abs(ref[0]).max())
@@ -154,9 +154,16 @@ def test_kernels_individually_match_reference():
     uh = sfft.rfft2(ru)
     vh = sfft.rfft2(rv)
     a, b = fluid.spectral_solve_numpy(uh, vh, g.ax, g.ay, 100.0, 0.05)
+    uc, vc = uh.copy(), vh.copy()
     _fluid.spectral_solve(uh, vh, g.ax, g.ay, 100.0, 0.05)
     assert np.abs(uh - a).max() < 1e-13 * np.abs(a).max()
     assert np.abs(vh - b).max() < 1e-13 * np.abs(b).max()
+    S = np.empty(uc.shape)
+    Q = np.empty(uc.shape)
+    _fluid.spectral_factors(g.ax, g.ay, 100.0, 0.05, S, Q)
+    _fluid.spectral_solve_cached(uc, vc, g.ax, g.ay, S, Q)
+    assert np.abs(uc - a).max() < 1e-13 * np.abs(a).max()
+    assert np.abs(vc - b).max() < 1e-13 * np.abs(b).max()
 
 
 def test_nonfinite_velocity_flagged():
@@ -206,8 +213,10 @@ def test_fringe_restores_inflow():
     fu = np.zeros(g.shape)
     fv = np.zeros(g.shape)
     for _ in range(400):
+        fu[...] = 0.0
+        fv[...] = 0.0
         add(s.u, s.v, fu, fv)
-        s.step(0.05, fu, fv, zero_force=True)
+        s.step(0.05, fu, fv)
     assert abs(s.u.mean() - 1.0) < 0.02 and np.abs(s.v).max() < 1e-10
 
 
