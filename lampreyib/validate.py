@@ -107,7 +107,7 @@ def taylor_green_case(size="full"):
     """Space-time convergence (dt ∝ h) against the exact solution and temporal
     self-convergence at a fixed grid."""
     nu, U0, V0, T, cfl = 0.05, 0.5, 0.25, 0.5, 0.25
-    ns = [16, 32, 64] if size == "small" else [32, 64, 128, 256]
+    ns = [32, 64, 128] if size == "small" else [32, 64, 128, 256, 512]
     rows = []
     for n in ns:
         h = 1.0 / n
@@ -252,12 +252,12 @@ def membrane_case(size="full"):
 
 def cylinder_config(size="full"):
     if size == "small":
-        return {"D": 1.0, "U": 1.0, "Re": 100.0, "cells_per_D": 8, "Lx": 16.0, "Ly": 8.0, "xc": 4.0,
+        return {"D": 1.0, "U": 1.0, "Re": 100.0, "cells_per_D": 12, "Lx": 16.0, "Ly": 8.0, "xc": 4.0,
                 "yc": 4.0, "fringe": [13.0, 16.0], "sigma": 4.0, "T": 60.0, "T_avg": 25.0, "cfl": 0.3,
-                "spacing": 0.5, "target_dt_fraction": 0.5}
+                "spacing": 1.0, "target_dt_fraction": 0.5}
     return {"D": 1.0, "U": 1.0, "Re": 100.0, "cells_per_D": 24, "Lx": 24.0, "Ly": 16.0, "xc": 6.0,
             "yc": 8.0, "fringe": [21.0, 24.0], "sigma": 4.0, "T": 150.0, "T_avg": 60.0, "cfl": 0.3,
-            "spacing": 0.5, "target_dt_fraction": 0.5}
+            "spacing": 1.0, "target_dt_fraction": 0.5}
 
 
 def strouhal(t, cl, D=1.0, U=1.0):
@@ -342,6 +342,10 @@ def cylinder_case(size="full", out=None, log=None):
     m = ts >= cfg["T"] - cfg["T_avg"]
     St, ncyc = strouhal(ts[m], cls[m], D, U)
     disp = float(np.max(np.hypot(*(it.X - s.target_pos).T)))
+    # leak: the largest speed well inside the cylinder (r < D/2 - 2h), relative to U
+    xu, yu = g.coords("u")
+    inside = np.hypot(xu - cfg["xc"], yu - cfg["yc"]) < 0.5 * D - 2 * h
+    leak = float(np.abs(fl.u[inside]).max() / U) if inside.any() else float("nan")
     stride = max(1, len(ts) // 3000)
     res = {
         "case": "cylinder",
@@ -354,6 +358,7 @@ def cylinder_case(size="full", out=None, log=None):
         "published": PUBLISHED_CYLINDER,
         "target_band": {"St": [0.155, 0.175], "Cd": [1.30, 1.45]},
         "max_target_displacement_over_h": disp / h,
+        "max_inside_speed_over_U": leak,
         "grid": {"nx": nx, "ny": ny, "h": h},
         "dt": dt,
         "steps": nsteps,

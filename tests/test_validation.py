@@ -1,0 +1,80 @@
+"""The validation cases at their small sizes (the book shows the full sizes): each against an
+external reference, with stated tolerances."""
+import json
+
+import numpy as np
+import pytest
+
+from lampreyib import validate
+
+pytest.importorskip("lampreyib._fluid")
+
+
+def test_taylor_green_small():
+    """Exact translating Taylor-Green vortex on 32, 64, 128 cells (ν = 0.05, dt ∝ h): order of
+    the rms velocity error ≥ 1.7 (second-order scheme); temporal order 2 ± 0.2; divergence at
+    round-off."""
+    r = validate.run_case("taylor-green", "small")
+    assert 1.7 <= r["order"] <= 2.5, r["order"]
+    assert abs(r["order_time"] - 2.0) < 0.2, r["order_time"]
+    assert r["max_divergence"] < 1e-10
+
+
+def test_membrane_small():
+    """Ellipse relaxing to a circle (32² grid): area drift below 2 %, final radius within 2 %
+    of sqrt(A0/π), and round: (r_max − r_min) below 5 % of the radius."""
+    r = validate.run_case("membrane", "small")
+    assert abs(r["area_drift"]) < 0.02 and r["area_drift_max"] < 0.02
+    assert abs(r["radius_error"]) < 0.02
+    assert (r["r_final_max"] - r["r_final_min"]) < 0.05 * r["r_equilibrium_predicted"]
+
+
+@pytest.mark.slow
+def test_cylinder_small():
+    """Re = 100 on a coarse grid (12 cells per diameter, 16 D × 8 D, so a 1/8 blockage): the
+    wake sheds (lift amplitude > 0.2), St within 0.14–0.19 (published 0.155–0.175), mean drag
+    within 1.2–2.2 (published 1.30–1.45; coarse grid and blockage raise it), the body stays
+    within half a cell of its target points."""
+    r = validate.run_case("cylinder", "small")
+    assert r["Cl_amplitude"] > 0.2
+    assert 0.14 < r["St"] < 0.19, r["St"]
+    assert 1.2 < r["Cd"] < 2.2, r["Cd"]
+    assert r["max_target_displacement_over_h"] < 0.5
+
+
+def test_stability_small():
+    """The measured stiff-link dt limit is within 0.9–1.2 of the ARPACK estimate."""
+    r = validate.run_case("stability", "small")
+    for x in r["ratio_measured_over_estimate"]:
+        assert 0.9 < x < 1.2, x
+
+
+def test_strouhal_from_a_sine():
+    t = np.linspace(0, 50, 5001)
+    St, n = validate.strouhal(t, 0.3 * np.sin(2 * np.pi * 0.17 * t + 0.4))
+    assert abs(St - 0.17) < 1e-4 and n >= 7
+
+
+def test_cli_json(capsys):
+    import argparse
+
+    p = argparse.ArgumentParser()
+    validate.add_arguments(p)
+    args = p.parse_args(["membrane", "--size", "small", "--json"])
+    assert validate.main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["case"] == "membrane" and "area_drift" in out
+
+
+def test_cli_out_file_has_provenance(tmp_path, capsys):
+    import argparse
+
+    p = argparse.ArgumentParser()
+    validate.add_arguments(p)
+    f = tmp_path / "tg.json"
+    args = p.parse_args(["taylor-green", "--size", "small", "--out", str(f)])
+    assert validate.main(args) == 0
+    d = json.loads(f.read_text())
+    for k in ("git_commit", "machine", "cpu", "date_utc"):
+        assert k in d["provenance"]
+    assert "config" in d and "order" in d
