@@ -76,27 +76,39 @@ def tail_amplitude(t, tail, com, direction, t0, t1, period=1.0):
     return float(np.mean(amps))
 
 
-def curvature(X):
-    """Signed curvature κ(s) (frames, n) and arclength s (frames, n) of polylines X (frames, n, 2),
-    by centred differences in arclength (one-sided at the ends)."""
+def curvature(X, n=None, window=None):
+    """Signed curvature κ (frames, m) and arclength s (frames, m) of polylines X (frames, k, 2).
+
+    With ``n`` the line is first resampled at n points equally spaced in arclength, and with
+    ``window`` (a length) the tangent angle θ(s) is smoothed by a Savitzky–Golay filter of that
+    width before κ = dθ/ds: node-scale noise (IB bodies carry many nodes per grid cell) would
+    otherwise swamp the curvature. Without either, centred differences on the nodes.
+    """
     X = np.asarray(X, float)
-    ds = np.hypot(*np.moveaxis(np.diff(X, axis=1), -1, 0))
-    s = np.concatenate([np.zeros((X.shape[0], 1)), np.cumsum(ds, axis=1)], axis=1)
-    x, y = X[..., 0], X[..., 1]
-    xs = np.gradient(x, axis=1) / np.gradient(s, axis=1)
-    ys = np.gradient(y, axis=1) / np.gradient(s, axis=1)
-    xss = np.gradient(xs, axis=1) / np.gradient(s, axis=1)
-    yss = np.gradient(ys, axis=1) / np.gradient(s, axis=1)
-    return (xs * yss - ys * xss) / np.maximum((xs ** 2 + ys ** 2) ** 1.5, 1e-300), s
+    seg = np.hypot(*np.moveaxis(np.diff(X, axis=1), -1, 0))
+    s = np.concatenate([np.zeros((X.shape[0], 1)), np.cumsum(seg, axis=1)], axis=1)
+    if n is not None:
+        Xr = np.empty((X.shape[0], n, 2))
+        sr = np.empty((X.shape[0], n))
+        for f in range(X.shape[0]):
+            sr[f] = np.linspace(0.0, s[f, -1], n)
+            Xr[f, :, 0] = np.interp(sr[f], s[f], X[f, :, 0])
+            Xr[f, :, 1] = np.interp(sr[f], s[f], X[f, :, 1])
+        X, s = Xr, sr
+    d = np.diff(X, axis=1)
+    theta = np.unwrap(np.arctan2(d[..., 1], d[..., 0]), axis=1)
+    smid = 0.5 * (s[:, 1:] + s[:, :-1])
+    if window is not None and n is not None:
+        from scipy.signal import savgol_filter
 
-
-def _smooth(k, width):
-    if width <= 1:
-        return k
-    ker = np.ones(width) / width
-    pad = width // 2
-    kp = np.pad(k, ((0, 0), (pad, pad)), mode="edge")
-    return np.stack([np.convolve(r, ker, mode="valid")[: k.shape[1]] for r in kp])
+        ds = s[:, 1] - s[:, 0]
+        wl = int(round(window / float(np.mean(ds)))) | 1
+        wl = max(5, min(wl, theta.shape[1] - (1 - theta.shape[1] % 2)))
+        kappa = np.stack([savgol_filter(theta[f], wl, 3, deriv=1, delta=float(ds[f]))
+                          for f in range(theta.shape[0])])
+    else:
+        kappa = np.gradient(theta, axis=1) / np.gradient(smid, axis=1)
+    return kappa, smid
 
 
 def curvature_peaks(kappa, s, smin, smax, min_rel=0.1):
@@ -122,36 +134,37 @@ def curvature_peaks(kappa, s, smin, smax, min_rel=0.1):
     return np.array(pos), np.sign(k[idx])
 
 
-def body_wave(t, Xm, length, t0, t1, smin=0.15, smax=0.95, smooth=5):
+def body_wave(t, Xm, length, t0, t1, smin=0.15, smax=0.95, n=641, smooth_L=0.08, lag_s=0.1):
     """Wavelength (length units) and wave speed (length/s) of the body's curvature wave.
 
-    Each frame's curvature extrema between smin·L and smax·L are located; the wavelength is
+    The midline is resampled at ``n`` points and its tangent angle smoothed over ``smooth_L``·L
+    (see :func:`curvature`). Each frame's curvature extrema between smin·L and smax·L are
+    located; the wavelength is
     twice the median distance between neighbouring extrema of opposite sign; the wave speed is
     the median rate at which each extremum moves tailward, found by matching it to the nearest
-    extremum of the same sign in the next frame.
+    extremum of the same sign ``lag_s`` seconds earlier (a lag of several frames keeps the
+    sub-grid position error of each extremum small against its displacement).
     """
     t, Xm = _check(t, Xm)
     sel = window(t, t0, t1)
     tt, X = t[sel], Xm[sel]
-    kappa, s = curvature(X)
-    kappa = _smooth(kappa, smooth)
+    kappa, s = curvature(X, n=n, window=smooth_L * length)
     halfs, speeds = [], []
-    prev = None
-    for f in range(tt.size):
-        pos, sg = curvature_peaks(kappa[f], s[f], smin * length, smax * length)
+    peaks = [curvature_peaks(kappa[f], s[f], smin * length, smax * length) for f in range(tt.size)]
+    lag = max(1, int(round(lag_s / float(np.median(np.diff(tt))))))
+    for f, (pos, sg) in enumerate(peaks):
         for a in range(pos.size - 1):
             if sg[a] != sg[a + 1]:
                 halfs.append(pos[a + 1] - pos[a])
-        if prev is not None:
-            ppos, psg = prev
-            dtf = tt[f] - tt[f - 1]
+        if f >= lag:
+            ppos, psg = peaks[f - lag]
+            dtf = tt[f] - tt[f - lag]
             for p_, g_ in zip(pos, sg):
                 cand = ppos[(psg == g_) & (ppos <= p_ + 1e-12)]
                 if cand.size:
                     d = p_ - cand.max()
-                    if d < 0.25 * length:  # same peak moved tailward by less than a quarter body
+                    if d < 0.25 * length:  # the same peak, moved tailward by less than a quarter body
                         speeds.append(d / dtf)
-        prev = (pos, sg)
     if not halfs or not speeds:
         raise LampreyError("no travelling curvature wave found on the body in the analysis window")
     return 2.0 * float(np.median(halfs)), float(np.median(speeds))

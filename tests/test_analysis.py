@@ -61,7 +61,14 @@ def test_curvature_of_circle():
     X = np.stack([3 * np.cos(th), 3 * np.sin(th)], axis=-1)[None]
     k, s = kin.curvature(X)
     np.testing.assert_allclose(k[0, 2:-2], 1 / 3, rtol=1e-4)
-    assert s[0, -1] == pytest.approx(3 * np.pi, rel=1e-4)
+    assert s[0, -1] == pytest.approx(3 * np.pi, rel=2e-3)  # (midpoint of the last segment)
+    # resampled and smoothed, with node-scale noise of 1e-4 of the radius added
+    rng = np.random.default_rng(0)
+    Xn = X + 3e-4 * rng.standard_normal(X.shape)
+    k2, _ = kin.curvature(Xn, n=201, window=0.5)
+    np.testing.assert_allclose(k2[0, 10:-10], 1 / 3, rtol=2e-2)
+    k3, _ = kin.curvature(Xn)
+    assert np.abs(k3[0] - 1 / 3).max() > 0.1  # unsmoothed differences amplify the noise
 
 
 def test_work_and_cost_of_transport():
