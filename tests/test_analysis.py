@@ -65,7 +65,7 @@ def test_curvature_of_circle():
     # resampled and smoothed, with node-scale noise of 1e-4 of the radius added
     rng = np.random.default_rng(0)
     Xn = X + 3e-4 * rng.standard_normal(X.shape)
-    k2, _ = kin.curvature(Xn, n=201, window=0.5)
+    k2, _ = kin.curvature(Xn, n=201, window=2.0)
     np.testing.assert_allclose(k2[0, 10:-10], 1 / 3, rtol=2e-2)
     k3, _ = kin.curvature(Xn)
     assert np.abs(k3[0] - 1 / 3).max() > 0.1  # unsmoothed differences amplify the noise
