@@ -1,0 +1,232 @@
+r"""The imposed activation wave and the muscle forces on the body (paper §2.2, MODEL.md §2).
+
+Stimulus
+    A step wave of period T = 1 s and duty 0.36 on each side, the right side half a period
+    after the left, travelling from head to tail at speed Vact. A muscle whose midpoint is at
+    arclength s on side σ (0 = left, 1 = right) is stimulated (u = 1) when
+
+        frac((t − t0 − (s − s0)/Vact)/T − σ·lag) < duty                                (A1)
+
+    and u = 0 otherwise; the muscles of the passive head (s < 0.12 L) are never stimulated, and
+    nothing is stimulated before the wave's first onset there, t0 + (s − s0)/Vact + σ·lag·T (the
+    body starts at rest and the first wave leaves the head at t0).
+    Default Vact = 0.93 L/s: the paper says that "one-third of each lateral side is active at
+    any given time", and a band of active muscle of length duty·T·Vact equals L/3 for
+    Vact = (L/3)/(0.36 s) = 0.926 L/s (MODEL.md §2). (The reported neuromechanical phase lag,
+    0.14 with a body wave of 0.75 L/s, would instead imply ≈ 0.87 L/s: pass vact=0.87 for that.)
+    With the passive head, the active length of a side at a given instant is 0.28–0.33 L (a
+    band of 0.335 L, clipped by the ends of the active region [0.12 L, L]).
+
+Muscle force (MODEL.md §2)
+    F_i = Fmax · taper_i · Pc_i   [dyn/cm, per unit depth]
+
+    along lateral link i, pulling its two end nodes together (``Structure.forces(...,
+    link_tension=T)``); taper_i = w_i/w_max; Pc_i from :class:`lampreyib.muscle.MuscleBank`,
+    which takes the segment length and rate in units of the rest length L0 (the link length of
+    the straight body): L/L0 and (dL/dt)/L0 [1/s].
+    Default Fmax = P0·w_max/6 ≈ 1.0e5 dyn/cm: the isometric stress P0 = 60.86 mN/mm² acting on
+    the lateral fibre of a three-fibre beam with the body's second moment (each lateral fibre
+    has a cross-section w/6 at ±w/2: 2·(w/6)·(w/2)² = w³/12). This is a starting value; the
+    swimmer calibrates Fmax (e.g. to a tail-beat amplitude of 0.12 L).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import LampreyError
+from .muscle import P0_TABLE1, MuscleBank
+
+LEFT, RIGHT = 0, 1
+#: P0 of Table 1 in dyn/cm² (60.86 mN/mm² = 6.086e5 dyn/cm²)
+P0_CGS = P0_TABLE1 * 1e4
+
+
+def _finite(name, v, positive=True, allow_zero=False):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
+        raise LampreyError(f"activation parameter {name} = {v!r}; expected a finite number")
+    if positive and (v < 0 or (v == 0 and not allow_zero)):
+        raise LampreyError(f"activation parameter {name} = {v!r}; expected {'≥' if allow_zero else '>'} 0")
+    return float(v)
+
+
+def _side(side):
+    if isinstance(side, str):
+        k = side.strip().lower()
+        if k in ("left", "l"):
+            return LEFT
+        if k in ("right", "r"):
+            return RIGHT
+        raise LampreyError(f"side = {side!r}; expected 'left', 'right', 0 or 1")
+    a = np.asarray(side)
+    if a.dtype.kind not in "iub" or np.any((a != LEFT) & (a != RIGHT)):
+        raise LampreyError(f"side must be 'left', 'right', 0 (left) or 1 (right), got {side!r}")
+    return a.astype(np.intp)
+
+
+@dataclass(frozen=True)
+class ActivationWave:
+    """The imposed step wave (Eq. A1 of the module docstring).
+
+    length      body length L [cm] (Vact is given in L/s)
+    period      T [s]; 1
+    duty        fraction of the period a muscle is stimulated; 0.36
+    vact        wave speed Vact [L/s], head to tail; 0.93 (see the module docstring)
+    lag         right side after the left, in periods; 0.5
+    t0, s0      the left muscle at arclength s0 [cm] switches on at t0 [s]; 0, 0 (the head)
+    passive     passive head fraction of L: no stimulus at s < passive·L; 0.12
+    """
+
+    length: float = 4.0 * math.pi
+    period: float = 1.0
+    duty: float = 0.36
+    vact: float = 0.93
+    lag: float = 0.5
+    t0: float = 0.0
+    s0: float = 0.0
+    passive: float = 0.12
+
+    def __post_init__(self):
+        _finite("length", self.length)
+        _finite("period", self.period)
+        _finite("vact", self.vact)
+        _finite("duty", self.duty, allow_zero=True)
+        if self.duty > 1:
+            raise LampreyError(f"activation parameter duty = {self.duty!r}; expected a fraction in [0, 1]")
+        _finite("lag", self.lag, positive=False)
+        _finite("t0", self.t0, positive=False)
+        _finite("s0", self.s0, positive=False)
+        _finite("passive", self.passive, allow_zero=True)
+        if self.passive >= 1:
+            raise LampreyError(f"activation parameter passive = {self.passive!r}; expected a fraction in [0, 1)")
+
+    @property
+    def speed(self):
+        """Vact in cm/s."""
+        return self.vact * self.length
+
+    def onset(self, s, side, cycle=0):
+        """Onset time [s] of the stimulus of cycle ``cycle`` for muscles at s [cm] on ``side``."""
+        sd = _side(side)
+        return self.t0 + (np.asarray(s, dtype=np.float64) - self.s0) / self.speed \
+            + (sd * self.lag + cycle) * self.period
+
+    def phase(self, t, s, side):
+        """Phase in [0, 1) of the stimulus cycle at time t for muscles at s on ``side``."""
+        sd = _side(side)
+        x = (t - self.t0 - (np.asarray(s, dtype=np.float64) - self.s0) / self.speed) / self.period - sd * self.lag
+        return x - np.floor(x)
+
+    def stimulus(self, t, s_muscle, side):
+        """0/1 float64 array: the stimulus u of muscles at arclengths s_muscle [cm] on ``side`` at t [s]."""
+        if not (isinstance(t, (int, float, np.floating, np.integer)) and math.isfinite(t)):
+            raise LampreyError(f"stimulus: t = {t!r}; expected a finite time")
+        s = np.asarray(s_muscle, dtype=np.float64)
+        if not np.all(np.isfinite(s)):
+            raise LampreyError("stimulus: s_muscle contains non-finite arclengths")
+        u = (self.phase(t, s, side) < self.duty).astype(np.float64)
+        u[s < self.passive * self.length] = 0.0
+        u[t < self.onset(s, side, 0)] = 0.0  # the wave starts at t0: no stimulus before its first onset
+        return u
+
+
+#: the default wave for the reference body
+DEFAULT_WAVE = ActivationWave()
+
+
+def stimulus(t, s_muscle, side, wave: ActivationWave | None = None):
+    """u(t) ∈ {0, 1} for muscles at arclengths s_muscle [cm] on ``side`` ('left'/'right' or 0/1)."""
+    return (DEFAULT_WAVE if wave is None else wave).stimulus(t, s_muscle, side)
+
+
+def default_fmax(body):
+    """P0·w_max/6 [dyn/cm] (module docstring): the isometric force of a lateral fibre of the widest section."""
+    return P0_CGS * body.w_max / 6.0
+
+
+class MuscleDrive:
+    """The muscles of a body: stimulus, inputs of the MuscleBank, and the link tensions.
+
+    Muscle k (0 ≤ k < 2n) is lateral link ``links[k]``: the left side first (k = i), then the
+    right (k = n + i). Only the active muscles (outside the passive head) are integrated: the
+    MuscleBank has ``n_active`` segments, indexed by ``active_index`` into the 2n muscles.
+
+    Per step (forward Euler, like the muscle kernel)::
+
+        Lrel, Vrel = drive.inputs(X, V)          # L/L0 and (dL/dt)/L0 of the active muscles
+        u = drive.stimulus(t)
+        Pc = drive.bank.step(Lrel, Vrel, u, dt)  # Pc at the state before the step
+        T = drive.link_tension(Pc)               # (M,) for Structure.forces(X, link_tension=T)
+
+    or simply ``T = drive.step(X, V, t, dt)``.
+    """
+
+    def __init__(self, body, code="VLWσ", wave: ActivationWave | None = None, Fmax=None, params=None):
+        self.body = body
+        st = body.structure
+        n = body.n_segments
+        self.wave = ActivationWave(length=body.length, passive=body.config.head_passive) if wave is None else wave
+        if abs(self.wave.length - body.length) > 1e-9 * body.length:
+            raise LampreyError(f"activation wave length {self.wave.length} cm differs from the body length {body.length} cm")
+        self.Fmax = default_fmax(body) if Fmax is None else _finite("Fmax", Fmax, allow_zero=True)
+        self.links = np.concatenate([np.arange(st.n_links)[body.muscle_left], np.arange(st.n_links)[body.muscle_right]])
+        self.side = np.repeat([LEFT, RIGHT], n)
+        self.s = np.tile(body.s_muscle, 2)
+        self.L0 = np.tile(body.L0, 2)
+        self.taper = np.tile(body.taper, 2)
+        act = np.tile(body.active, 2) & (self.s >= self.wave.passive * body.length)
+        self.active_index = np.flatnonzero(act)
+        self.n_active = self.active_index.size
+        self._links_a = np.ascontiguousarray(self.links[self.active_index])
+        self._L0_a = np.ascontiguousarray(self.L0[self.active_index])
+        self._s_a = self.s[self.active_index]
+        self._side_a = self.side[self.active_index]
+        self._scale = self.Fmax * self.taper[self.active_index]
+        self.bank = MuscleBank(max(self.n_active, 1), code, params)
+        self._T = np.zeros(st.n_links)
+        self._u = np.zeros(self.n_active)
+
+    def stimulus(self, t):
+        """(n_active,) 0/1 stimulus of the active muscles at time t."""
+        left = self._side_a == LEFT
+        u = self._u
+        u[left] = self.wave.stimulus(t, self._s_a[left], LEFT)
+        u[~left] = self.wave.stimulus(t, self._s_a[~left], RIGHT)
+        return u
+
+    def stimulus_all(self, t):
+        """(2n,) stimulus of every muscle (0 on the passive head), left side first."""
+        n = self.body.n_segments
+        return np.concatenate([self.wave.stimulus(t, self.s[:n], LEFT), self.wave.stimulus(t, self.s[n:], RIGHT)])
+
+    def inputs(self, X, V):
+        """(L/L0, (dL/dt)/L0) of the active muscles, C-contiguous float64 (MuscleBank inputs)."""
+        st = self.body.structure
+        L = st.link_lengths(X)[self._links_a]
+        R = st.link_rates(X, V)[self._links_a]
+        return np.ascontiguousarray(L / self._L0_a), np.ascontiguousarray(R / self._L0_a)
+
+    def link_tension(self, Pc, out=None):
+        """(M,) link tension [dyn/cm]: Fmax·taper·Pc on the active muscle links, 0 elsewhere."""
+        T = self._T if out is None else out
+        T[...] = 0.0
+        T[self._links_a] = self._scale * np.asarray(Pc)[: self.n_active]
+        return T
+
+    def step(self, X, V, t, dt):
+        """Advance the muscles by dt from time t; returns the link tension of the state before the step."""
+        Lr, Vr = self.inputs(X, V)
+        Pc = self.bank.step(Lr, Vr, self.stimulus(t), dt)
+        return self.link_tension(Pc)
+
+    def muscle_force(self, Pc):
+        """(n_active,) F_i = Fmax·taper_i·Pc_i [dyn/cm]."""
+        return self._scale * np.asarray(Pc)[: self.n_active]
+
+
+def active_fraction(wave: ActivationWave, s_muscle, t, side=LEFT):
+    """Fraction of the muscles at s_muscle (one side, passive head included) stimulated at each time t."""
+    t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+    return np.array([wave.stimulus(float(tt), s_muscle, side).mean() for tt in t])

@@ -1,0 +1,272 @@
+"""Tests of lampreyib.body and lampreyib.activation: the lamprey body, its calibration, the wave.
+
+Tolerances
+- counts and index arrays: exact.
+- widths against the closed-form Kern & Koumoutsakos profile: 1e-12 cm; area against the
+  closed form: 1e-6 relative (composite trapezoid on 20001 clustered points).
+- rest body force: |F| ≤ 1e-12·Σ K·R (round-off of L − R); internal forces with random
+  deformation and muscle tension: |ΣF|, |ΣX×F| ≤ 1e-12 relative to Σ|F| (and Σ|X||F|).
+- bending test of the default body (active body, outside the stiffness floor): median |EI
+  error| ≤ 2 %, 90th percentile ≤ 10 %, worst over 0.15–0.93 L ≤ 20 % (the truss is thick:
+  w ≈ 26 cells, so the measured EI carries short-scale end effects; the largest errors sit at
+  the width profile's kink at s = 0.95 L); bending towards +y and −y agree to 1e-6 (mirror
+  symmetry); calibrate() reproduces the default constants to 1 %.
+- activation: duty 0.36 to 1e-3 (time step 1e-4 s over 10 periods); the sides half a period
+  apart exactly (to the sampling step); wave speed from a fit of onset time vs arclength to
+  1e-3 relative; the active fraction of each side within [0.28, 0.34] at every instant.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from lampreyib import activation as A
+from lampreyib import body as B
+from lampreyib.errors import LampreyError
+
+
+@pytest.fixture(scope="module")
+def body():
+    return B.build_body()
+
+
+@pytest.fixture(scope="module")
+def bent(body):
+    return B.bending_test(body)
+
+
+def kk_half_width(s, L):
+    wh, sb, st, wt = 0.04 * L, 0.04 * L, 0.95 * L, 0.01 * L
+    if s < sb:
+        return math.sqrt(max(2 * wh * s - s * s, 0.0))
+    if s < st:
+        return wh - (wh - wt) * ((s - sb) / (st - sb)) ** 2
+    return wt * (L - s) / (L - st)
+
+
+# ----------------------------------------------------------------------------- geometry
+def test_counts(body):
+    st = body.structure
+    assert body.midline.shape == (641,) and body.left.shape == (321,) and body.right.shape == (321,)
+    assert st.n_nodes == 641 + 2 * 321
+    assert len(np.unique(np.concatenate([body.midline, body.left, body.right]))) == st.n_nodes
+    n_links = {k: len(range(*sl.indices(st.n_links))) for k, sl in body.links.items()}
+    assert n_links["midline"] == 640 and n_links["left"] == 320 and n_links["right"] == 320
+    assert n_links["cross_left"] == n_links["cross_right"] == 321
+    assert st.link_kind[body.links["left"]].tolist() == [1] * 320  # tension-only collagen
+    assert st.link_kind[body.links["midline"]].tolist() == [0] * 640
+    assert body.n_segments == 320 and body.n_passive == 38  # s_mid < 0.12 L
+    assert np.array_equal(st.link_a[body.muscle_left], body.left[:-1])
+    assert np.array_equal(st.link_b[body.muscle_right], body.right[1:])
+    assert np.all(st.link_K > 0)
+
+
+def test_widths(body):
+    L = body.length
+    assert L == pytest.approx(4 * math.pi)
+    w = np.array([2 * kk_half_width(s, L) for s in body.s_lat])
+    assert np.max(np.abs(body.w_lat - w)) < 1e-12
+    assert np.all(body.w_lat[1:-1] > 0) and body.w_lat[0] == 0 and body.w_lat[-1] == pytest.approx(0, abs=1e-15)
+    X = body.X0
+    assert np.allclose(X[body.left, 1] - X[body.midline[::2], 1], w / 2, atol=1e-12)
+    assert np.allclose(X[body.right, 1] - X[body.midline[::2], 1], -w / 2, atol=1e-12)
+    assert np.allclose(X[body.left, 0], X[body.midline[::2], 0])
+    assert np.allclose(np.diff(X[body.left, 0]), L / 320)
+    assert body.w_max == pytest.approx(0.08 * L, rel=1e-9)
+    assert np.allclose(body.taper, body.config.width_of(body.s_muscle) / body.w_max)
+    assert np.allclose(body.L0, np.hypot(np.diff(X[body.left, 0]), np.diff(X[body.left, 1])))
+
+
+def test_area_mass_perimeter(body):
+    L = body.length
+    wh, sb, st, wt = 0.04 * L, 0.04 * L, 0.95 * L, 0.01 * L
+    half = math.pi * wh ** 2 / 4 + (st - sb) * (wh - (wh - wt) / 3) + wt * (L - st) / 2
+    assert body.area == pytest.approx(2 * half, rel=1e-6)
+    assert body.mass == pytest.approx(body.area)  # rho = 1
+    assert body.mass_weights.sum() == pytest.approx(body.mass, rel=1e-12)
+    assert np.all(body.mass_weights[body.left] == 0)
+    # the perimeter is a little more than twice the length
+    assert 2 * L < body.perimeter < 2 * L + 4 * wh
+    c = body.centre_of_mass(body.X0)
+    assert c[1] == pytest.approx(0.0, abs=1e-12)
+    assert 0.3 * L < c[0] < 0.5 * L
+
+
+def test_custom_width_and_placement():
+    cfg = B.BodyConfig(width=lambda s: 0.5 + 0 * s, x_head=3.0, y_mid=-1.0, n_segments=40)
+    b = B.build_body(cfg)
+    assert b.structure.n_nodes == 81 + 2 * 41
+    assert np.allclose(b.X0[b.left, 1], -0.75) and b.X0[b.midline[0], 0] == 3.0
+    assert b.area == pytest.approx(0.5 * cfg.length, rel=1e-9)
+
+
+# ----------------------------------------------------------------------------- forces
+def test_rest_body_has_zero_force(body):
+    st = body.structure
+    F = st.forces(body.X0)
+    assert np.abs(F).max() <= 1e-12 * np.sum(st.link_K * st.link_R)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_internal_forces_balance(body, seed):
+    rng = np.random.default_rng(seed)
+    st = body.structure
+    X = body.X0 + 0.01 * rng.standard_normal(body.X0.shape)
+    # and a rigid rotation plus translation, so the torque is not about the origin by accident
+    th = rng.uniform(0, 2 * np.pi)
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    X = X @ R.T + rng.uniform(-5, 5, 2)
+    T = np.zeros(st.n_links)
+    T[body.muscle_left] = rng.uniform(0, 1e5, 320)
+    T[body.muscle_right] = rng.uniform(0, 1e5, 320)
+    for tension in (None, T):
+        F = st.forces(X, link_tension=tension)
+        scale = np.abs(F).sum()
+        assert np.abs(F.sum(axis=0)).max() <= 1e-12 * scale
+        torque = np.sum(X[:, 0] * F[:, 1] - X[:, 1] * F[:, 0])
+        assert abs(torque) <= 1e-12 * np.sum(np.hypot(*X.T) * np.hypot(*F.T))
+
+
+def test_muscle_drive_tension(body):
+    d = A.MuscleDrive(body, "VLWσ")
+    assert d.n_active == 2 * (320 - 38)
+    Lr, Vr = d.inputs(body.X0, np.zeros_like(body.X0))
+    assert np.allclose(Lr, 1.0, atol=1e-14) and np.all(Vr == 0)
+    Pc = np.linspace(0, 1, d.n_active)
+    T = d.link_tension(Pc)
+    muscle = np.zeros(body.structure.n_links, dtype=bool)
+    muscle[d.links[d.active_index]] = True
+    assert np.all(T[~muscle] == 0)
+    assert np.allclose(T[d.links[d.active_index]], d.Fmax * d.taper[d.active_index] * Pc)
+    assert d.Fmax == pytest.approx(A.P0_CGS * body.w_max / 6)
+    # a contracting left side bends the body towards the left (+y): positive curvature
+    st = body.structure
+    Tl = np.zeros(st.n_links)
+    Tl[d.links[d.active_index[d.side[d.active_index] == A.LEFT]]] = 1e3
+    X, _ = B.solve_static(body, st.forces(body.X0, link_tension=Tl))  # small load: dead-load approximation
+    kap = B.section_curvature(body, X)
+    mid = (body.s_muscle > 0.2 * body.length) & (body.s_muscle < 0.9 * body.length)
+    assert np.all(kap[mid] > 0)
+
+
+# ----------------------------------------------------------------------------- bending test
+def test_bending_test_matches_target(body, bent):
+    e = B.ei_errors(body, bent)
+    # round-off floor: positions ~12 cm carry 2.7e-15 cm of error, times K ~4e8 dyn/cm²
+    assert bent["residual"] < 1e-6
+    assert e["median"] <= 0.02
+    assert e["p90"] <= 0.10
+    s, rel = bent["s"], np.abs(bent["rel_error"])
+    mid = (s > 0.15 * body.length) & (s < 0.93 * body.length)
+    assert np.nanmax(rel[mid]) <= 0.20
+    # the moment carried across each cut is the moment of the applied loads (statics)
+    assert np.allclose(bent["moment"], 1e-3 * bent["EI_target"], rtol=2e-3, atol=1e-6 * bent["moment"].max())
+
+
+def test_bending_symmetric(body, bent):
+    other = B.bending_test(body, sign=-1)
+    m = B.active_mask(body, bent["s"])
+    assert np.allclose(other["EI_measured"][m], bent["EI_measured"][m], rtol=1e-6)
+
+
+def test_calibrate_reproduces_defaults():
+    cfg = B.calibrate(B.BodyConfig(c_lat=0.6, lat_exponent=0.2))
+    d = B.BodyConfig()
+    assert cfg.c_lat == pytest.approx(d.c_lat, rel=0.01)
+    assert cfg.lat_exponent == pytest.approx(d.lat_exponent, abs=0.01)
+
+
+# ----------------------------------------------------------------------------- activation
+def test_duty_and_side_lag(body):
+    w = A.ActivationWave(length=body.length)
+    dt = 1e-4
+    t = np.arange(2, 12, dt)  # after the start of the wave
+    s = body.s_muscle[[40, 150, 300]]
+    uL = np.array([w.stimulus(tt, s, "left") for tt in t])
+    uR = np.array([w.stimulus(tt, s, "right") for tt in t])
+    assert np.allclose(uL.mean(axis=0), 0.36, atol=1e-3)
+    assert np.allclose(uR.mean(axis=0), 0.36, atol=1e-3)
+    k = int(round(0.5 / dt))
+    # u_right(t) = u_left(t − T/2), up to switching instants that fall between samples
+    assert np.mean(uR[k:] != uL[:-k]) < 1e-3
+    # the passive head is never stimulated
+    assert np.all(np.array([w.stimulus(tt, body.s_muscle[:38], 0) for tt in t[::100]]) == 0)
+    # the two sides are never on together at the same place (silence between them)
+    assert not np.any((uL == 1) & (uR == 1))
+
+
+def test_wave_speed(body):
+    w = A.ActivationWave(length=body.length, vact=0.93)
+    dt = 1e-4
+    t = np.arange(0.0, 2.0, dt)
+    s = body.s_muscle[body.active]
+    u = np.array([w.stimulus(tt, s, 0) for tt in t])
+    assert np.all(u[0] == 0)  # nothing before the first wave
+    on = np.argmax(np.diff(u, axis=0) > 0, axis=0) + 1  # first switch-on
+    onset = t[on]
+    slope = np.polyfit(s, onset, 1)[0]
+    assert 1.0 / slope == pytest.approx(0.93 * body.length, rel=1e-3)
+    assert np.allclose(onset, w.onset(s, 0, cycle=0), atol=1.5 * dt)
+
+
+def test_one_third_active(body):
+    w = A.ActivationWave(length=body.length)
+    t = np.linspace(0, 2, 2001)
+    for side in (0, 1):
+        f = A.active_fraction(w, body.s_muscle, t, side)
+        late = t >= 1.0  # after the first wave has reached the tail
+        assert f[late].min() >= 0.28 and f[late].max() <= 0.34
+        assert f[late].mean() == pytest.approx(0.36 * (320 - 38) / 320, abs=0.01)
+
+
+def test_drive_steps(body):
+    d = A.MuscleDrive(body, "000S")
+    X, V = body.X0, np.zeros_like(body.X0)
+    for k in range(500):
+        T = d.step(X, V, 0.15 + k * 1e-4, 1e-4)  # the wave reaches s = 0.12 L at t = 0.129 s
+    assert np.all(T >= 0) and T.max() > 0
+    on = d.stimulus_all(0.2 + 0.05)
+    assert on.sum() > 0 and np.all(on[:38] == 0)
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("kw, word", [
+    ({"E": -1.0}, "E"),
+    ({"E": float("nan")}, "E"),
+    ({"length": 0.0}, "length"),
+    ({"n_segments": 1}, "n_segments"),
+    ({"head_passive": 1.5}, "head_passive"),
+    ({"width_floor": -0.1}, "width_floor"),
+    ({"width": 3.0}, "width"),
+])
+def test_bad_config(kw, word):
+    with pytest.raises(LampreyError, match=word):
+        B.BodyConfig(**kw)
+
+
+@pytest.mark.parametrize("fn, word", [
+    (lambda s: np.where(s > 5, np.nan, 1.0), "not finite"),
+    (lambda s: np.where(s > 5, -0.1, 1.0), "negative"),
+    (lambda s: np.where((s > 5) & (s < 6), 0.0, 1.0), "zero"),
+    (lambda s: 1 / 0, "width function failed"),
+])
+def test_bad_width(fn, word):
+    with pytest.raises(LampreyError, match=word):
+        B.build_body(B.BodyConfig(width=fn))
+
+
+@pytest.mark.parametrize("kw", [{"vact": 0.0}, {"vact": -0.5}, {"vact": float("inf")}, {"period": 0.0},
+                                {"duty": 1.5}])
+def test_bad_wave(kw):
+    with pytest.raises(LampreyError, match="activation parameter"):
+        A.ActivationWave(**kw)
+
+
+def test_bad_stimulus_input():
+    w = A.ActivationWave()
+    with pytest.raises(LampreyError, match="side"):
+        w.stimulus(0.0, [1.0], "up")
+    with pytest.raises(LampreyError, match="finite"):
+        w.stimulus(float("nan"), [1.0], 0)
+    with pytest.raises(LampreyError, match="kappa0"):
+        B.bending_test(B.build_body(B.BodyConfig(n_segments=20)), kappa0=-1.0)
