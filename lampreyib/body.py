@@ -30,16 +30,26 @@ c_lat and lat_exponent are the calibration constants: :func:`calibrate` chooses 
 a static bending test (:func:`bending_test`) of the passive body reproduces the flexural
 rigidity EI(s) = E·w(s)³/12 of a beam of that width (per unit depth). The lateral links carry
 the rest of the bending rigidity (only the convex side: they are tension-only, the concave
-side goes slack), in series with the midline's compression. Why the diagonals span ≈ h rather
-than one cell: the body is thick (w ≈ 26 cells), and one-cell diagonals are nearly transverse,
-which leaves the truss with almost no shear stiffness (the lateral filaments would slide
-along the midline instead of bending it).
+side goes slack), in series with the midline's compression. Why the diagonals span δ ≈ 6.5
+cells (about h/2 at the widest point) rather than one: the body is thick (w ≈ 26 cells), and
+one-cell diagonals are nearly transverse, which leaves the truss with almost no shear
+stiffness (the lateral filaments slide along the midline instead of bending it: a first
+version with one-cell diagonals was ~1000× too soft in shear). A fixed span (not one that
+follows the local width) keeps the truss regular along the body; a width-following span
+rounded to whole nodes made the measured EI jump by ±15 % from cell to cell.
 
 Stiffness floor (a modelling choice)
     Every rule above uses w_eff = max(w, width_floor·w_max) instead of w, so no spring goes
     soft (K ∝ w → 0) at the tail tip and at the very head, where strain would otherwise
-    concentrate. With the default floor 0.1·w_max it acts on the first segment and on the
-    last ≈ 2 % of the body (s > 0.98 L); there the measured EI exceeds E·w³/12 by ≈ w_eff/w.
+    concentrate. With the default floor 0.1·w_max it acts at the head tip node and on the last
+    ≈ 2 % of the body (s > 0.98 L); there the measured EI is not E·w³/12 (it is compared
+    separately, ``ei_errors(...)['worst_floor']``).
+
+Stable time step: with the default constants the explicit IB limit on the paper's finest grid
+(512 × 208, h = 0.184 cm) is Δt_c ≈ 1.7e-4 s (``ibsolver.stiffness_dt_limit`` on the straight
+body); the fastest mode sits on the midline at s ≈ 0.11–0.16 L and is insensitive to any one
+link family (scaling the midline or lateral K by 1/4 changes Δt_c by < 2 %, all the transverse
+links by 1/4: +16 %).
 
 Units: CGS (cm, g, s, dyn), 2D per unit depth.
 """
@@ -51,7 +61,6 @@ from dataclasses import dataclass, field
 from typing import Callable, Optional
 
 import numpy as np
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import LampreyError
