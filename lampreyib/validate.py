@@ -43,12 +43,18 @@ PUBLISHED_CYLINDER = [
 # ----------------------------------------------------------------------------------------
 
 
+SOLVER_FILES = ("lampreyib/fluid.py", "lampreyib/ibsolver.py", "lampreyib/validate.py", "lampreyib/ib.py",
+                "lampreyib/structure.py", "lampreyib/bench_fluid.py", "ext/fluid.pyx", "ext/fluid_c.c",
+                "ext/fluid_c.h", "ext/ib.pyx", "ext/links.pyx")
+"""The files whose uncommitted changes mark a result as 'git_dirty'."""
+
+
 def provenance():
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
                                 timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "lampreyib", "ext"], cwd=here,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--"] + list(SOLVER_FILES), cwd=here,
                                capture_output=True, text=True, timeout=10).stdout.strip() != ""
     except (OSError, subprocess.SubprocessError):
         commit, dirty = "unknown", None
