@@ -11,8 +11,12 @@ import sys
 
 from .errors import LampreyError
 
-# (command, module, help); a module may define sub-subcommands itself.
+# (command, module, help); a module may define sub-subcommands itself. A module serving several
+# commands names its functions add_arguments_<command> / main_<command>.
 _COMMANDS = [
+    ("run", "lampreyib.run_cli", "run a swimmer: lampreyib run CODE --profile quick|paper --out DIR"),
+    ("config", "lampreyib.run_cli", "print the default configuration of a profile (JSON), to edit and pass to run"),
+    ("analyze", "lampreyib.run_cli", "kinematics and energetics of a finished run"),
     ("muscle", "lampreyib.muscle_cli", "the single-segment muscle model: Fig. 4, the fit, energetics"),
     ("validate", "lampreyib.validate", "validation cases of the fluid/IB solver (Taylor-Green, membrane, cylinder)"),
     ("bench", "lampreyib.bench", "benchmarks: measured timings and ratios (muscle, fluid)"),
@@ -36,8 +40,8 @@ def build_parser():
         except ImportError as exc:  # a kernel not built, or a module not present in this install
             p.set_defaults(_func=lambda args, exc=exc, name=name: _unavailable(name, exc))
             continue
-        mod.add_arguments(p)
-        p.set_defaults(_func=mod.main)
+        getattr(mod, "add_arguments_" + name, getattr(mod, "add_arguments", None))(p)
+        p.set_defaults(_func=getattr(mod, "main_" + name, getattr(mod, "main", None)))
     return parser
 
 

@@ -217,7 +217,12 @@ class Runner:
     def _finish(self, wall):
         groups = store.concatenate(store.chunk_files(self.out))
         prov = store.provenance(self.config, wall, {"sim_time_s": self.model.t, "steps": self.model.nstep})
-        store.write_h5(self.out / store.RUN_FILE, groups, {"config": self.config, "provenance": prov})
+        attrs = {"config": self.config, "provenance": prov}
+        if hasattr(self.model, "static_arrays"):   # time-independent arrays (e.g. the body's indices)
+            groups["static"] = self.model.static_arrays()
+        if hasattr(self.model, "metadata"):
+            attrs["metadata"] = self.model.metadata()
+        store.write_h5(self.out / store.RUN_FILE, groups, attrs)
         # the last checkpoint is the final state: kept (to compare or extend runs), chunks removed
         os.replace(self.out / store.CHECKPOINT_FILE, self.out / FINAL_STATE_FILE)
         shutil.rmtree(self.out / store.CHUNK_DIR, ignore_errors=True)

@@ -174,6 +174,7 @@ class Run:
             self.groups, attrs = read_h5(final)
             self.config = json.loads(attrs["config"])
             self.provenance = json.loads(attrs["provenance"])
+            self.metadata = json.loads(attrs["metadata"]) if "metadata" in attrs else {}
             self.finished = True
         else:
             cfg = self.dir / CONFIG_FILE
@@ -182,6 +183,7 @@ class Run:
             self.config = json.loads(cfg.read_text())
             self.groups = concatenate(chunk_files(self.dir))
             self.provenance = {}
+            self.metadata = {}
             self.finished = False
 
     def __getitem__(self, group):

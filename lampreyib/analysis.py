@@ -1,0 +1,67 @@
+"""Analysis of a stored swimmer run: kinematics (§2.5) and energetics (§2.4) over the steady
+cycles, read through :mod:`lampreyib.store` only (no simulation code is imported)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import energetics as en
+from . import kinematics as kin
+from .errors import LampreyError
+from .store import Run
+
+
+def analysis_window(t_end, period=1.0, skip_cycles=6):
+    """[t0, t1]: after ``skip_cycles`` tail beats (the paper: 6), or from the middle of shorter
+    runs, to the last whole cycle."""
+    t1 = math.floor(t_end / period + 1e-9) * period
+    t0 = min(skip_cycles * period, math.floor(0.5 * t1 / period) * period)
+    if t1 - t0 < period - 1e-9:
+        raise LampreyError(f"run too short to analyse: need at least one whole cycle after the start-up "
+                           f"(t_end = {t_end:g} s, period {period:g} s)")
+    return t0, t1
+
+
+def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
+    """The numbers of ``lampreyib analyze``: U_Ls, A_L, St, Re, wavelength_L, wave_speed_Ls,
+    phase_lag, CoT (mJ cm⁻¹ g⁻¹), CP, plus sim_time_s and wall_s from the provenance."""
+    run = Run(run_dir)
+    cfg = run.config
+    meta = run.metadata
+    if not meta:
+        raise LampreyError(f"{run_dir}: the run has not finished (no run.h5); analyse it when it is done")
+    period = cfg["activation"]["period"]
+    f = 1.0 / period
+    L = meta["length"]
+    nodes, energy = run["nodes"], run["energy"]
+    static = run["static"]
+    t_end = float(nodes["t"][-1])
+    w0, w1 = analysis_window(t_end, period, skip_cycles)
+    t0 = w0 if t0 is None else t0
+    t1 = w1 if t1 is None else t1
+    tn = nodes["t"]
+    Xm = nodes["X"][:, static["midline"], :]
+    wts = static["mass_weights"]
+    com_n = nodes["X"].transpose(0, 2, 1) @ wts / wts.sum()
+    nu = cfg["fluid"]["mu"] / cfg["fluid"]["rho"]
+    v_act = cfg["activation"]["v_act_Ls"] * L
+    k = kin.summary(tn, Xm, L, t0, t1, frequency=f, nu=nu, v_act=v_act, com=com_n, tail=Xm[:, -1])
+    # energetics from the cumulative work per segment (exact, integrated every step)
+    te = energy["t"]
+    i0, i1 = int(np.argmin(np.abs(te - t0))), int(np.argmin(np.abs(te - t1)))
+    dWp = energy["W_pos"][i1] - energy["W_pos"][i0]
+    dWn = energy["W_neg"][i1] - energy["W_neg"][i0]
+    dur = float(te[i1] - te[i0])
+    E = float(dWp.sum() + omega * abs(dWn.sum()))
+    P = E / dur
+    U = k["U"]
+    mass, perim, rho = meta["mass"], meta["perimeter"], cfg["fluid"]["rho"]
+    p_drag = 0.5 * rho * perim * U ** 3
+    out = {"code": cfg["code"], "profile": cfg.get("profile"), "window_s": [t0, t1],
+           "U_Ls": k["U_Ls"], "A_L": k["A_L"], "St": k["St"], "Re": k["Re"],
+           "wavelength_L": k["wavelength_L"], "wave_speed_Ls": k["wave_speed_Ls"], "phase_lag": k["phase_lag"],
+           "CoT": P / (U * mass) * en.ERG_TO_MJ, "CP": P / p_drag, "P_erg_s": P, "omega": omega,
+           "W_pos": float(dWp.sum()), "W_neg": float(dWn.sum()),
+           "sim_time_s": run.provenance.get("sim_time_s", t_end), "wall_s": run.provenance.get("wall_s")}
+    return out

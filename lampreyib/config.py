@@ -1,0 +1,154 @@
+"""The swimmer's configuration: every parameter of a run, as nested dataclasses that are
+written to (and read back from) JSON, so a run directory stores exactly what produced it.
+
+Write the default of a profile with ``lampreyib config --profile paper > my.json``, edit it, and
+pass it back with ``lampreyib run CODE --config my.json``. Profiles:
+
+quick   a coarse grid (h = 7.5 L/192) and 3 s simulated: for CI and for trying things
+paper   the paper's domain (7.5 L × 3 L) at its finest spacing h = 7.5 L/512, 10 s simulated
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .codes import parse_code
+from .errors import LampreyError
+
+
+@dataclass
+class FluidConfig:
+    """Fluid domain and properties (CGS). The domain is periodic; its size is in body lengths."""
+    Lx_L: float = 7.5            #: domain length in x, in body lengths (paper: 7.5 L)
+    Ly_L: float = 3.0            #: domain height in y, in body lengths (paper: 3 L)
+    nx: int = 512                #: cells in x (paper's finest level: 512)
+    rho: float = 1.0             #: density, g/cm³
+    mu: float = 0.01             #: dynamic viscosity, g/(cm s) (1 mPa s)
+    kernel: str = "peskin4"      #: regularized delta
+    head_x_L: float = 2.0        #: head position, body lengths from the left edge (swims towards −x)
+
+
+@dataclass
+class ActivationConfig:
+    """The imposed neural wave (MODEL.md §2)."""
+    period: float = 1.0          #: s
+    duty: float = 0.36           #: fraction of the period each muscle is stimulated
+    v_act_Ls: float = 0.93       #: speed of the wave head → tail, body lengths per second
+    Fmax: float | None = None    #: muscle force scale, dyn/cm (F = Fmax·taper·Pc); None: P0·w_max/6
+    ramp_cycles: float = 0.0     #: 0: full force from t = 0
+
+
+@dataclass
+class NumericsConfig:
+    dt: float = 1.0e-4           #: time step, s (checked against the stiff-link limit at start)
+    max_strain: float = 0.5      #: stop if a link's strain exceeds this
+    max_cfl: float = 1.0         #: stop if the advective CFL number exceeds this
+    #: time constant (s) of a first-order low-pass filter on the length rate the muscles see
+    #: (0: none). The force-velocity factor α(vc) makes each muscle a damper acting explicitly on
+    #: the IB nodes; unfiltered it sets off a grid-scale oscillation (see the book).
+    muscle_rate_filter_s: float = 0.005
+
+
+@dataclass
+class OutputConfig:
+    nodes_hz: float = 50.0       #: node positions and velocities
+    muscle_hz: float = 100.0     #: per-segment muscle state
+    vorticity_hz: float = 20.0   #: vorticity fields (for the videos)
+    energy_hz: float = 100.0     #: cumulative work, energies, centre of mass
+    checkpoint_s: float = 0.5    #: simulated seconds between checkpoints
+
+
+@dataclass
+class SwimmerConfig:
+    code: str = "VLWσ"
+    profile: str = "paper"
+    t_end: float = 10.0
+    body: dict = field(default_factory=dict)        #: overrides of lampreyib.body.BodyConfig fields
+    muscle: dict = field(default_factory=dict)      #: overrides of lampreyib.muscle.TABLE1 fields
+    activation: ActivationConfig = field(default_factory=ActivationConfig)
+    fluid: FluidConfig = field(default_factory=FluidConfig)
+    numerics: NumericsConfig = field(default_factory=NumericsConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=1, ensure_ascii=False)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SwimmerConfig":
+        if not isinstance(d, dict):
+            raise LampreyError("a swimmer configuration must be a JSON object")
+        kw = {}
+        sub = {"activation": ActivationConfig, "fluid": FluidConfig, "numerics": NumericsConfig,
+               "output": OutputConfig}
+        names = {f.name for f in dataclasses.fields(cls)}
+        for k, v in d.items():
+            if k not in names:
+                raise LampreyError(f"unknown configuration key {k!r} (known: {', '.join(sorted(names))})")
+            if k in sub:
+                if not isinstance(v, dict):
+                    raise LampreyError(f"configuration section {k!r} must be an object")
+                fn = {f.name for f in dataclasses.fields(sub[k])}
+                bad = [x for x in v if x not in fn]
+                if bad:
+                    raise LampreyError(f"unknown key(s) {', '.join(bad)} in section {k!r} (known: {', '.join(sorted(fn))})")
+                kw[k] = sub[k](**v)
+            else:
+                kw[k] = v
+        cfg = cls(**kw)
+        cfg.validate()
+        return cfg
+
+    @classmethod
+    def load(cls, path) -> "SwimmerConfig":
+        p = Path(path)
+        try:
+            d = json.loads(p.read_text())
+        except FileNotFoundError:
+            raise LampreyError(f"configuration file {p} not found") from None
+        except (OSError, json.JSONDecodeError) as exc:
+            raise LampreyError(f"cannot read configuration {p}: {exc}") from None
+        return cls.from_dict(d)
+
+    def validate(self):
+        c = parse_code(self.code)
+        self.code = c.name
+        def num(section, name, v, lo=0.0, strict=True):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or \
+                    (v <= lo if strict else v < lo):
+                raise LampreyError(f"configuration {section}.{name} = {v!r}; expected a finite number "
+                                   f"{'>' if strict else '>='} {lo:g}")
+        num("", "t_end", self.t_end)
+        for sec in ("activation", "fluid", "numerics", "output"):
+            obj = getattr(self, sec)
+            for f in dataclasses.fields(obj):
+                v = getattr(obj, f.name)
+                if f.name in ("kernel",) or (f.name == "Fmax" and v is None):
+                    continue
+                num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s"))
+        if not (0 < self.activation.duty < 1):
+            raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
+        if int(self.fluid.nx) != self.fluid.nx or self.fluid.nx < 16:
+            raise LampreyError(f"configuration fluid.nx = {self.fluid.nx}; expected an integer ≥ 16")
+        from .muscle import TABLE1
+        TABLE1.replace(**self.muscle)  # validates names and values
+        return self
+
+
+def profile(name: str, code: str = "VLWσ") -> SwimmerConfig:
+    """The default configuration of a profile ('quick' or 'paper')."""
+    if name == "paper":
+        cfg = SwimmerConfig(code=code, profile="paper", t_end=10.0)
+    elif name == "quick":
+        cfg = SwimmerConfig(code=code, profile="quick", t_end=3.0,
+                            fluid=FluidConfig(nx=192),
+                            numerics=NumericsConfig(dt=2.5e-4),
+                            output=OutputConfig(nodes_hz=40.0, vorticity_hz=20.0, checkpoint_s=0.5))
+    else:
+        raise LampreyError(f"unknown profile {name!r}: use 'quick' or 'paper'")
+    return cfg.validate()

@@ -1,0 +1,190 @@
+"""The lamprey swimmer: body + muscles + fluid, one coupled step (paper §2.2-2.3).
+
+:class:`Swimmer` builds, from a :class:`lampreyib.config.SwimmerConfig`, the body
+(:mod:`lampreyib.body`), one muscle segment per active lateral link on each side
+(:class:`lampreyib.muscle.MuscleBank`, both sides in one bank), the activation wave
+(:mod:`lampreyib.activation`) and the periodic fluid with the IB integrator
+(:mod:`lampreyib.ibsolver`). Each step, at the IB predictor positions X^{n+½}:
+
+1. every muscle link's length L_i and rate dL_i/dt (from the interpolated node velocities)
+   are scaled by its rest length L0_i and passed with the stimulus u_i(t) to the muscle
+   kernel, which returns Pc_i and advances the muscle state by dt (forward Euler);
+2. the muscle tension Fmax·taper_i·Pc_i is added along link i, pulling its two end nodes
+   together (equal and opposite: the swimmer stays force- and torque-free);
+3. the structure forces are spread to the fluid, which is advanced, and the nodes move with
+   the interpolated velocity.
+
+The work of every segment, −F_i·dL_i/dt, is integrated every step into cumulative positive
+and negative parts (exact energetics at any output rate). The swimmer implements the model
+protocol of :mod:`lampreyib.simulation` (step, state_dict/load_state, outputs).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import activation as act
+from .body import BodyConfig, build_body
+from .codes import parse_code
+from .config import SwimmerConfig
+from .errors import LampreyError
+from .fluid import FluidSolver, Grid
+from .ibsolver import IBIntegrator, stiffness_dt_limit
+from .muscle import TABLE1, MuscleBank
+
+
+class Swimmer:
+    def __init__(self, config: SwimmerConfig, check_dt=True):
+        config.validate()
+        self.config = config
+        self.code = parse_code(config.code)
+        try:
+            self.body = build_body(BodyConfig(**config.body))
+        except TypeError as exc:
+            raise LampreyError(f"bad body configuration: {exc}") from None
+        b = self.body
+        L = b.length
+        fc = config.fluid
+        h = fc.Lx_L * L / fc.nx
+        ny = int(round(fc.Ly_L * L / h))
+        ny += ny % 2
+        self.grid = Grid(int(fc.nx), ny, h)
+        # place the straight body: head at head_x_L·L, on the centre line of the domain
+        X = b.structure.X.copy()
+        X[:, 0] += fc.head_x_L * L - X[:, 0].min()
+        X[:, 1] += 0.5 * self.grid.Ly - np.mean(X[:, 1])
+        self.X0 = X
+        s = b.structure
+        ac = config.activation
+        wave = act.ActivationWave(length=L, period=ac.period, duty=ac.duty, vact=ac.v_act_Ls,
+                                  passive=b.config.head_passive)
+        self.params = TABLE1.replace(**config.muscle)
+        self.drive = act.MuscleDrive(b, self.code, wave, Fmax=ac.Fmax, params=self.params)
+        self.bank = self.drive.bank
+        self.Fmax = self.drive.Fmax
+        self.ramp = float(ac.ramp_cycles) * ac.period
+        d = self.drive
+        self.muscle_links = d.links[d.active_index]
+        self.L0 = d.L0[d.active_index]
+        self.taper = d.taper[d.active_index]
+        self.s_muscle = d.s[d.active_index]
+        self.side = d.side[d.active_index]
+        self.dt = float(config.numerics.dt)
+        self.tau_v = float(config.numerics.muscle_rate_filter_s)
+        if 0 < self.tau_v < self.dt:
+            raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
+        fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu)
+        self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
+                               max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain)
+        if check_dt:
+            self.dt_limit, _ = stiffness_dt_limit(self.grid, s, X, rho=fc.rho, kind=fc.kernel)
+            if self.dt >= self.dt_limit:
+                raise LampreyError(
+                    f"unstable configuration: dt = {self.dt:g} s is at or above the stiff-link stability limit "
+                    f"{self.dt_limit:.3g} s of this body on this grid (h = {h:.4g} cm); use dt ≤ "
+                    f"{0.8 * self.dt_limit:.3g} s")
+        else:
+            self.dt_limit = None
+        n = self.muscle_links.size
+        self._Lm = np.zeros(n)
+        self._Vm = np.zeros(n)
+        self._u = np.zeros(n)
+        self.force = np.zeros(n)        # muscle force at the last step, dyn per unit depth
+        self.dLdt = np.zeros(n)         # dimensional link rate at the last step, cm/s
+        self.W_pos = np.zeros(n)        # cumulative positive work per segment, erg per unit depth
+        self.W_neg = np.zeros(n)
+
+    # -- the physics of one step ---------------------------------------------------------
+    def _forces(self, t, X, V):
+        d = self.drive
+        self._Lm, V_rel = d.inputs(X, V)
+        if self.tau_v > 0:   # low-pass filter of the rate the muscle sees (see NumericsConfig)
+            self._Vm += (self.dt / self.tau_v) * (V_rel - self._Vm)
+        else:
+            self._Vm[:] = V_rel
+        self._u = d.stimulus(t)
+        Pc = self.bank.step(self._Lm, self._Vm, self._u, self.dt)
+        if self.ramp > 0:
+            Pc = Pc * min(1.0, t / self.ramp)
+        self.force[:] = d.muscle_force(Pc)
+        np.multiply(V_rel, self.L0, out=self.dLdt)
+        p = -self.force * self.dLdt * self.dt
+        self.W_pos += np.maximum(p, 0.0)
+        self.W_neg += np.minimum(p, 0.0)
+        return self.ib.structure.forces(X, link_tension=d.link_tension(Pc))
+
+    def step(self):
+        self.ib.step(self.dt)
+
+    @property
+    def t(self):
+        return self.ib.t
+
+    @property
+    def nstep(self):
+        return self.ib.nstep
+
+    # -- state ---------------------------------------------------------------------------
+    def state_dict(self):
+        d = {"ib__" + k: v for k, v in self.ib.state_dict().items()}
+        d["muscle_state"] = self.bank.state.copy()
+        for k in ("force", "dLdt", "W_pos", "W_neg", "_Vm", "_Lm", "_u"):
+            d[k.lstrip("_")] = getattr(self, k).copy()
+        return d
+
+    def load_state(self, d):
+        self.ib.load_state({k[4:]: d[k] for k in d if k.startswith("ib__")})
+        ms = np.array(d["muscle_state"], dtype=np.float64)
+        if ms.shape != self.bank.state.shape:
+            raise LampreyError(f"saved muscle state has shape {ms.shape}, this swimmer {self.bank.state.shape}")
+        self.bank.state[...] = ms
+        for k in ("force", "dLdt", "W_pos", "W_neg", "_Vm", "_Lm", "_u"):
+            getattr(self, k)[...] = d[k.lstrip("_")]
+
+    # -- outputs -------------------------------------------------------------------------
+    def _stride(self, hz):
+        return max(1, int(round(1.0 / (hz * self.dt))))
+
+    def outputs(self):
+        o = self.config.output
+        return {
+            "nodes": (self._stride(o.nodes_hz), self._sample_nodes),
+            "muscle": (self._stride(o.muscle_hz), self._sample_muscle),
+            "vorticity": (self._stride(o.vorticity_hz), self._sample_vorticity),
+            "energy": (self._stride(o.energy_hz), self._sample_energy),
+        }
+
+    def _sample_nodes(self):
+        return {"X": self.ib.X.copy(), "U": self.ib.U.copy()}
+
+    def _sample_muscle(self):
+        diag = self.bank.diagnostics(self._Lm, self._Vm)
+        out = {k: diag[k].astype(np.float32) for k in ("lc", "vc", "lam", "alpha", "Pc", "Caf", "m")}
+        out["force"] = self.force.astype(np.float32)
+        out["stim"] = self._u.astype(np.int8)
+        out["L"] = self._Lm.astype(np.float32)
+        return out
+
+    def _sample_vorticity(self):
+        return {"w": self.ib.fluid.vorticity().astype(np.float32)}
+
+    def _sample_energy(self):
+        s = self.ib.structure
+        com = self.body.centre_of_mass(self.ib.X)
+        return {"W_pos": self.W_pos.copy(), "W_neg": self.W_neg.copy(), "com": com,
+                "kinetic": np.float64(self.ib.fluid.kinetic_energy()),
+                "elastic": np.float64(s.elastic_energy(self.ib.X)),
+                "muscle_power": np.float64(-np.dot(self.force, self.dLdt))}
+
+    # -- static metadata stored with the run -----------------------------------------------
+    def metadata(self):
+        b = self.body
+        return {"grid": self.grid.config(), "dt": self.dt, "dt_limit": self.dt_limit,
+                "n_nodes": int(self.ib.n_nodes), "n_links": int(self.ib.structure.n_links),
+                "n_muscles": int(self.muscle_links.size), "length": b.length, "mass": b.mass,
+                "area": b.area, "perimeter": b.perimeter, "w_max": b.w_max}
+
+    def static_arrays(self):
+        b = self.body
+        return {"midline": b.midline, "left": b.left, "right": b.right, "mass_weights": b.mass_weights,
+                "s_muscle": self.s_muscle, "side": self.side, "taper": self.taper, "L0": self.L0,
+                "muscle_links": self.muscle_links, "X0": self.X0}

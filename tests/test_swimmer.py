@@ -1,0 +1,140 @@
+"""The coupled swimmer at a small size: free-swimmer balance, exact resume (also after SIGKILL,
+through the command line), bad input."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from lampreyib import store
+from lampreyib.config import profile
+from lampreyib.errors import LampreyError
+from lampreyib.simulation import FINAL_STATE_FILE, Runner
+from lampreyib.swimmer import Swimmer
+
+
+def small(code="VLWσ", t_end=0.2):
+    cfg = profile("quick", code)
+    cfg.t_end = t_end
+    cfg.output.checkpoint_s = 0.05
+    return cfg
+
+
+def test_internal_forces_sum_to_zero_force_and_torque():
+    """Springs plus muscles: Σ F = 0 and Σ X × F = 0 at every step (relative to Σ|F|)."""
+    sw = Swimmer(small())
+    seen = []
+    orig = sw._forces
+
+    def spy(t, X, V):
+        F = orig(t, X, V)
+        seen.append((X.copy(), F.copy()))
+        return F
+
+    sw.ib.force_fn = spy
+    for _ in range(800):     # 0.2 s: the wave reaches the first active muscles at 0.13 s
+        sw.step()
+    assert max(sw.force) > 0  # the muscles are pulling
+    for X, F in seen:
+        scale = np.abs(F).sum()
+        tot = F.sum(axis=0)
+        torque = np.sum(X[:, 0] * F[:, 1] - X[:, 1] * F[:, 0])
+        assert np.all(np.abs(tot) <= 1e-12 * scale)
+        assert abs(torque) <= 1e-12 * scale * np.abs(X).max()
+
+
+def final(d):
+    with np.load(d / FINAL_STATE_FILE) as z:
+        return {k: z[k] for k in z.files if k != "checksum" and not k.startswith("runner__wall")}
+
+
+def test_resume_is_bit_identical(tmp_path):
+    cfg = small()
+    a = Swimmer(cfg)
+    Runner(a, cfg.to_dict(), tmp_path / "a", cfg.t_end, 80, progress=False).run()
+    b = Swimmer(cfg)
+    Runner(b, cfg.to_dict(), tmp_path / "b", cfg.t_end, 80, progress=False, stop_after_steps=210).run()
+    b2 = Swimmer(cfg)
+    Runner(b2, cfg.to_dict(), tmp_path / "b", cfg.t_end, 80, resume=True, progress=False).run()
+    fa, fb = final(tmp_path / "a"), final(tmp_path / "b")
+    assert set(fa) == set(fb)
+    for k in fa:
+        assert np.array_equal(fa[k], fb[k]), k
+    ra, rb = store.Run(tmp_path / "a"), store.Run(tmp_path / "b")
+    for g in ("nodes", "muscle", "energy", "vorticity"):
+        for k in ra[g]:
+            assert np.array_equal(ra[g][k], rb[g][k]), (g, k)
+
+
+def cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "lampreyib", *args], capture_output=True, text=True,
+                          timeout=600, **kw)
+
+
+def test_sigkill_and_resume_through_cli(tmp_path):
+    """`lampreyib run` killed with SIGKILL after a few checkpoints, then `--resume`: the final
+    state equals that of an uninterrupted run, bit for bit."""
+    cfg = small("VLWσ", t_end=0.6)
+    path = tmp_path / "c.json"
+    path.write_text(cfg.to_json())
+    args = ["run", "VLWs", "--config", str(path), "--no-progress"]
+    p = subprocess.Popen([sys.executable, "-m", "lampreyib", *args, "--out", str(tmp_path / "k")],
+                         stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while len(store.chunk_files(tmp_path / "k")) < 4 and time.time() < deadline and p.poll() is None:
+        time.sleep(0.005)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    assert not (tmp_path / "k" / store.RUN_FILE).exists(), "the run ended before it was killed"
+    r = cli(*args, "--out", str(tmp_path / "k"), "--resume")
+    assert r.returncode == 0, r.stderr
+    r = cli(*args, "--out", str(tmp_path / "ref"))
+    assert r.returncode == 0, r.stderr
+    fa, fb = final(tmp_path / "ref"), final(tmp_path / "k")
+    for k in fa:
+        assert np.array_equal(fa[k], fb[k]), k
+    # too short for the analysis (no whole cycle): a one-line error
+    r = cli("analyze", str(tmp_path / "k"), "--json")
+    assert r.returncode == 2 and "too short" in r.stderr
+
+
+@pytest.mark.parametrize("args,word", [
+    (["run", "VLX"], "unknown swimmer code"),
+    (["run", "VLWσ", "--t-end", "-1"], "t_end"),
+])
+def test_bad_run_input(tmp_path, args, word):
+    r = cli(*args, "--out", str(tmp_path / "x"))
+    assert r.returncode == 2 and r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and word in lines[0], r.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_unstable_configuration_refused(tmp_path):
+    cfg = small()
+    cfg.numerics.dt = 5e-3
+    path = tmp_path / "c.json"
+    path.write_text(cfg.to_json())
+    r = cli("run", "VLWσ", "--config", str(path), "--out", str(tmp_path / "u"))
+    assert r.returncode == 2 and "unstable configuration" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_unwritable_output_and_mismatched_resume(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    r = cli("run", "000S", "--t-end", "0.05", "--out", str(f / "sub"))
+    assert r.returncode == 2 and "cannot write" in r.stderr
+    out = tmp_path / "r"
+    r = cli("run", "000S", "--t-end", "0.05", "--no-progress", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    before = (out / store.RUN_FILE).read_bytes()
+    r = cli("run", "VLWσ", "--t-end", "0.05", "--out", str(out), "--resume")
+    assert r.returncode == 2 and "different configuration" in r.stderr
+    r = cli("run", "000S", "--t-end", "0.05", "--out", str(out))
+    assert r.returncode == 2 and "already holds a run" in r.stderr
+    assert (out / store.RUN_FILE).read_bytes() == before
