@@ -28,7 +28,7 @@ class FluidConfig:
     rho: float = 1.0             #: density, g/cm³
     mu: float = 0.01             #: dynamic viscosity, g/(cm s) (1 mPa s)
     kernel: str = "peskin4"      #: regularized delta
-    head_x_L: float = 2.0        #: head position, body lengths from the left edge (swims towards −x)
+    head_x_L: float = 6.0        #: head position, body lengths from the left edge (swims towards −x)
 
 
 @dataclass

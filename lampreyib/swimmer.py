@@ -21,6 +21,7 @@ protocol of :mod:`lampreyib.simulation` (step, state_dict/load_state, outputs).
 from __future__ import annotations
 
 import numpy as np
+from scipy.fft import next_fast_len
 
 from . import activation as act
 from .body import BodyConfig, build_body
@@ -45,7 +46,9 @@ class Swimmer:
         L = b.length
         fc = config.fluid
         h = fc.Lx_L * L / fc.nx
-        ny = int(round(fc.Ly_L * L / h))
+        # the nearest FFT-friendly height at or above Ly (a prime factor like 103 in 206 would
+        # make every transform several times slower)
+        ny = next_fast_len(int(round(fc.Ly_L * L / h)), real=True)
         ny += ny % 2
         self.grid = Grid(int(fc.nx), ny, h)
         # place the straight body: head at head_x_L·L, on the centre line of the domain
