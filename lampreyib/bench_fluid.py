@@ -8,8 +8,8 @@ real work. Reported:
 
 nx, ny, points, links    sizes
 step_ms                  one full coupled step (IBIntegrator.step, compiled kernels), median
-fft_floor_ms             the FFTs that step performs (2 rfft2 + 2 irfft2, scipy.fft, one worker),
-                         timed alone in the same process on arrays of the same shape
+fft_floor_ms             the FFTs that step performs (2 rfft2 + 2 inverse, scipy.fft, one worker),
+                         timed alone in the same process on the step's own right-hand-side arrays
 ratio                    step_ms / fft_floor_ms
 numpy_step_ms            the same step with the NumPy reference kernels (fluid, spreading,
                          interpolation, link forces)
@@ -81,8 +81,10 @@ def body_structure(L=BODY_L, x0=None, y0=None, K=1.0e4, n_mid=640, n_lat=320):
 
 
 def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0):
-    h = 7.5 * L / nx * (512 / 512)
+    """The benchmark integrator: grid nx × ny with h = 7.5 L / nx, the passive body, a
+    smooth divergence-free flow of a few cm/s."""
     g = Grid(nx, ny, 7.5 * L / nx)
+    h = g.h
     fl = FluidSolver(g, rho=1.0, mu=0.01, backend=backend)
     rng = np.random.default_rng(seed)
     # a smooth, divergence-free perturbation (a few Fourier modes)
@@ -121,7 +123,7 @@ def run(sizes=True, n=100):
     it = setup()
     g = it.grid
     step_ms, step_min = time_steps(it, dt, n)
-    floor = fft_floor(g)
+    floor = fft_floor(g, arrays=(it.fluid._ru, it.fluid._rv))
     itn = setup(backend="numpy")
     np_ms, _ = time_steps(itn, dt, max(10, n // 5), warm=2)
     res = {
@@ -144,7 +146,8 @@ def run(sizes=True, n=100):
                 continue
             itk = setup(nx, ny)
             ms, _ = time_steps(itk, dt, max(20, n // 2 if nx < 1000 else n // 4))
-            sc.append({"nx": nx, "ny": ny, "step_ms": ms, "fft_floor_ms": fft_floor(itk.grid)})
+            sc.append({"nx": nx, "ny": ny, "step_ms": ms,
+                       "fft_floor_ms": fft_floor(itk.grid, arrays=(itk.fluid._ru, itk.fluid._rv))})
         res["scaling"] = sc
     try:
         import scipy

@@ -414,13 +414,18 @@ class FluidSolver:
         return finite
 
 
-def fft_floor(grid, repeat=200):
+def fft_floor(grid, repeat=200, arrays=None):
     """Time (ms) of the FFTs one fluid step performs: 2 rfft2 + 2 inverse (:func:`_irfft2`)
-    on (ny, nx) arrays, the same calls as :meth:`FluidSolver.end_step`, best of several."""
+    on (ny, nx) arrays, the same calls as :meth:`FluidSolver.end_step`, best of several
+    rounds of 20. `arrays`: the two (ny, nx) arrays to transform (e.g. a solver's right-hand
+    side buffers, so that the floor is measured on the step's own arrays); default random."""
     import time
 
-    a = np.random.default_rng(0).standard_normal(grid.shape)
-    b = a.copy()
+    if arrays is None:
+        a = np.random.default_rng(0).standard_normal(grid.shape)
+        b = a.copy()
+    else:
+        a, b = arrays
     best = np.inf
     for _ in range(max(3, repeat // 20)):
         t0 = time.perf_counter()

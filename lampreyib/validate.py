@@ -278,13 +278,16 @@ def strouhal(t, cl, D=1.0, U=1.0):
     return float(D / (U * period)), len(tc) - 1
 
 
-def cylinder_case(size="full", out=None, log=None, cells_per_d=None):
+def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None):
     from .ibsolver import IBIntegrator, stiffness_dt_limit
     from .structure import Structure
 
     cfg = cylinder_config(size)
     if cells_per_d is not None:
         cfg["cells_per_D"] = int(cells_per_d)
+    if height is not None:
+        cfg["Ly"] = float(height)
+        cfg["yc"] = 0.5 * float(height)
     D, U = cfg["D"], cfg["U"]
     h = D / cfg["cells_per_D"]
     nx, ny = int(round(cfg["Lx"] / h)), int(round(cfg["Ly"] / h))
@@ -443,13 +446,13 @@ def stability_case(size="full"):
 # ----------------------------------------------------------------------------------------
 
 
-def run_case(case, size="full", out=None, log=None, cells_per_d=None):
+def run_case(case, size="full", out=None, log=None, cells_per_d=None, height=None):
     if case == "taylor-green":
         return taylor_green_case(size)
     if case == "membrane":
         return membrane_case(size)
     if case == "cylinder":
-        return cylinder_case(size, out=out, log=log, cells_per_d=cells_per_d)
+        return cylinder_case(size, out=out, log=log, cells_per_d=cells_per_d, height=height)
     if case == "stability":
         return stability_case(size)
     raise LampreyError(f"unknown validation case {case!r}; expected one of {', '.join(CASES)}")
@@ -473,6 +476,8 @@ def add_arguments(parser):
                              "(the cylinder keeps a resumable checkpoint in runs/validation/)")
     parser.add_argument("--cells-per-d", type=int, default=None,
                         help="cylinder only: grid cells per diameter (default 24 full, 12 small)")
+    parser.add_argument("--height", type=float, default=None,
+                        help="cylinder only: cross-stream period Ly in diameters (default 16 full, 8 small)")
 
 
 def _jsonable(d):
@@ -482,7 +487,8 @@ def _jsonable(d):
 def main(args):
     t0 = time.perf_counter()
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if args.out else None
-    res = run_case(args.case, args.size, out=args.out, log=log, cells_per_d=getattr(args, "cells_per_d", None))
+    res = run_case(args.case, args.size, out=args.out, log=log, cells_per_d=getattr(args, "cells_per_d", None),
+                   height=getattr(args, "height", None))
     res["wall_total_s"] = time.perf_counter() - t0
     res["provenance"] = provenance()
     if args.out:
