@@ -383,8 +383,8 @@ def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None
     }
     if size == "full":
         w = fl.vorticity()
-        sub = max(1, g.nx // 288)
-        res["_vorticity"] = w[::sub, ::sub]
+        sub = -(-g.nx // 288)
+        res["_vorticity"] = w[::sub, ::sub].astype(np.float32)
         res["_vorticity_h"] = h * sub
     return res
 
