@@ -317,6 +317,7 @@ def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None
     q = 0.5 * 1.0 * U * U * D
     ts, cds, cls = [], [], []
     ckpt = None
+    prev_wall = 0.0  # wall time spent before a resume
     if out is not None:
         os.makedirs(os.path.join("runs", "validation"), exist_ok=True)
         ckpt = os.path.join("runs", "validation", os.path.splitext(os.path.basename(out))[0] + ".ckpt.npz")
@@ -325,13 +326,10 @@ def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None
                 if json.loads(str(d["config_json"])) == cfg:
                     it.load_state({k: d[k] for k in d.files if k not in ("ts", "cds", "cls", "config_json", "wall")})
                     ts, cds, cls = list(d["ts"]), list(d["cds"]), list(d["cls"])
+                    prev_wall = float(d["wall"]) if "wall" in d.files else 0.0
                     if log:
                         log(f"resumed from {ckpt} at t = {it.t:.3f}")
     wall0 = time.perf_counter()
-    prev_wall = 0.0
-    if ckpt and os.path.exists(ckpt):
-        with np.load(ckpt) as d:
-            prev_wall = float(d["wall"]) if "wall" in d.files else 0.0
     every_ckpt = max(1, nsteps // 20)
     while it.nstep < nsteps:
         it.step(dt)
