@@ -42,18 +42,18 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
     t1 = w1 if t1 is None else t1
     tn = nodes["t"]
     Xm = nodes["X"][:, static["midline"], :]
-    wts = static["mass_weights"]
-    com_n = nodes["X"].transpose(0, 2, 1) @ wts / wts.sum()
+    # the width-weighted centre of mass, recorded by the swimmer at the energy rate
+    te = energy["t"]
+    com_n = np.column_stack([np.interp(tn, te, energy["com"][:, 0]), np.interp(tn, te, energy["com"][:, 1])])
     nu = cfg["fluid"]["mu"] / cfg["fluid"]["rho"]
     v_act = cfg["activation"]["v_act_Ls"] * L
     k = kin.summary(tn, Xm, L, t0, t1, frequency=f, nu=nu, v_act=v_act, com=com_n, tail=Xm[:, -1])
     # energetics from the cumulative work per segment (exact, integrated every step)
-    te = energy["t"]
     i0, i1 = int(np.argmin(np.abs(te - t0))), int(np.argmin(np.abs(te - t1)))
-    dWp = energy["W_pos"][i1] - energy["W_pos"][i0]
-    dWn = energy["W_neg"][i1] - energy["W_neg"][i0]
+    dWp = np.sum(energy["W_pos"][i1] - energy["W_pos"][i0])
+    dWn = np.sum(energy["W_neg"][i1] - energy["W_neg"][i0])
     dur = float(te[i1] - te[i0])
-    E = float(dWp.sum() + omega * abs(dWn.sum()))
+    E = float(dWp + omega * abs(dWn))
     P = E / dur
     U = k["U"]
     mass, perim, rho = meta["mass"], meta["perimeter"], cfg["fluid"]["rho"]
@@ -62,6 +62,6 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
            "U_Ls": k["U_Ls"], "A_L": k["A_L"], "St": k["St"], "Re": k["Re"],
            "wavelength_L": k["wavelength_L"], "wave_speed_Ls": k["wave_speed_Ls"], "phase_lag": k["phase_lag"],
            "CoT": P / (U * mass) * en.ERG_TO_MJ, "CP": P / p_drag, "P_erg_s": P, "omega": omega,
-           "W_pos": float(dWp.sum()), "W_neg": float(dWn.sum()),
+           "W_pos": float(dWp), "W_neg": float(dWn),
            "sim_time_s": run.provenance.get("sim_time_s", t_end), "wall_s": run.provenance.get("wall_s")}
     return out

@@ -195,3 +195,36 @@ class Run:
 
     def __contains__(self, group):
         return group in self.groups
+
+
+def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=None):
+    """Write the compact form of a finished run (what the figures and the analysis need) to
+    ``out_dir/run.h5``: the midline (every ``midline_every``-th node) at the node rate, the
+    centre of mass and the total cumulative work at the energy rate, the muscle state of every
+    ``muscle_every``-th segment (optionally only for t in ``muscle_window``), the static arrays
+    of those, the configuration, metadata and provenance. Readable by :class:`Run` and by
+    :func:`lampreyib.analysis.analyze` like the full file.
+    """
+    run = Run(run_dir)
+    if not run.finished:
+        raise LampreyError(f"{run_dir}: only a finished run can be compacted")
+    st = run["static"]
+    mid = np.asarray(st["midline"])
+    keep_nodes = np.unique(np.r_[mid[::midline_every], mid[-1]])
+    nodes = run["nodes"]
+    g = {"nodes": {"t": nodes["t"], "X": nodes["X"][:, keep_nodes].astype(np.float32)}}
+    e = run["energy"]
+    g["energy"] = {"t": e["t"], "com": e["com"], "W_pos": e["W_pos"].sum(axis=1), "W_neg": e["W_neg"].sum(axis=1),
+                   "kinetic": e["kinetic"], "elastic": e["elastic"], "muscle_power": e["muscle_power"]}
+    m = run["muscle"]
+    sel = np.ones(m["t"].shape, bool) if muscle_window is None else \
+        (m["t"] >= muscle_window[0] - 1e-9) & (m["t"] <= muscle_window[1] + 1e-9)
+    seg = np.arange(0, m["Pc"].shape[1], muscle_every)
+    g["muscle"] = {k: (v[sel][:, seg] if v.ndim == 2 else v[sel]) for k, v in m.items()}
+    g["static"] = {"midline": np.arange(keep_nodes.size), "node_index": keep_nodes,
+                   "muscle_index": seg, **{k: np.asarray(st[k])[seg] for k in ("s_muscle", "side", "taper", "L0")}}
+    prov = dict(run.provenance, compacted_from=str(run_dir), compact={"midline_every": midline_every,
+                "muscle_every": muscle_every, "muscle_window": muscle_window})
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    write_h5(Path(out_dir) / RUN_FILE, g, {"config": run.config, "provenance": prov, "metadata": run.metadata})
+    return Path(out_dir) / RUN_FILE
