@@ -278,13 +278,15 @@ def strouhal(t, cl, D=1.0, U=1.0):
     return float(D / (U * period)), len(tc) - 1
 
 
-def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None):
+def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None, cfl=None):
     from .ibsolver import IBIntegrator, stiffness_dt_limit
     from .structure import Structure
 
     cfg = cylinder_config(size)
     if cells_per_d is not None:
         cfg["cells_per_D"] = int(cells_per_d)
+    if cfl is not None:
+        cfg["cfl"] = float(cfl)
     if height is not None:
         cfg["Ly"] = float(height)
         cfg["yc"] = 0.5 * float(height)
@@ -444,13 +446,13 @@ def stability_case(size="full"):
 # ----------------------------------------------------------------------------------------
 
 
-def run_case(case, size="full", out=None, log=None, cells_per_d=None, height=None):
+def run_case(case, size="full", out=None, log=None, cells_per_d=None, height=None, cfl=None):
     if case == "taylor-green":
         return taylor_green_case(size)
     if case == "membrane":
         return membrane_case(size)
     if case == "cylinder":
-        return cylinder_case(size, out=out, log=log, cells_per_d=cells_per_d, height=height)
+        return cylinder_case(size, out=out, log=log, cells_per_d=cells_per_d, height=height, cfl=cfl)
     if case == "stability":
         return stability_case(size)
     raise LampreyError(f"unknown validation case {case!r}; expected one of {', '.join(CASES)}")
@@ -476,6 +478,9 @@ def add_arguments(parser):
                         help="cylinder only: grid cells per diameter (default 24 full, 12 small)")
     parser.add_argument("--height", type=float, default=None,
                         help="cylinder only: cross-stream period Ly in diameters (default 16 full, 8 small)")
+    parser.add_argument("--cfl", type=float, default=None,
+                        help="cylinder only: dt = cfl h / (1.6 U); the target stiffness scales as 1/dt² "
+                             "(default 0.15 full, 0.3 small)")
 
 
 def _jsonable(d):
@@ -486,7 +491,7 @@ def main(args):
     t0 = time.perf_counter()
     log = (lambda m: print(m, file=sys.stderr, flush=True)) if args.out else None
     res = run_case(args.case, args.size, out=args.out, log=log, cells_per_d=getattr(args, "cells_per_d", None),
-                   height=getattr(args, "height", None))
+                   height=getattr(args, "height", None), cfl=getattr(args, "cfl", None))
     res["wall_total_s"] = time.perf_counter() - t0
     res["provenance"] = provenance()
     if args.out:

@@ -78,3 +78,41 @@ def test_cli_out_file_has_provenance(tmp_path, capsys):
     for k in ("git_commit", "machine", "cpu", "date_utc"):
         assert k in d["provenance"]
     assert "config" in d and "order" in d
+
+
+def test_cylinder_checkpoint_resume(tmp_path, monkeypatch):
+    """An interrupted cylinder run resumes from its checkpoint and gives the same series."""
+    monkeypatch.chdir(tmp_path)
+    small = validate.cylinder_config("small")
+
+    def cfg(size):
+        c = dict(small)
+        c.update(T=3.0, T_avg=1.0, cells_per_D=8)
+        return c
+
+    monkeypatch.setattr(validate, "cylinder_config", cfg)
+    out = str(tmp_path / "cyl.json")
+    r1 = validate.cylinder_case("small", out=out)
+    ck = tmp_path / "runs" / "validation" / "cyl.ckpt.npz"
+    assert ck.exists()
+    # cut the checkpoint back to mid-run: rerun with the loop interrupted half-way
+    import lampreyib.ibsolver as ibs
+
+    calls = {"n": 0}
+    orig = ibs.IBIntegrator.step
+
+    def step(self, dt):
+        calls["n"] += 1
+        if calls["n"] > r1["steps"] // 2 + 3:
+            raise KeyboardInterrupt
+        return orig(self, dt)
+
+    ck.unlink()
+    monkeypatch.setattr(ibs.IBIntegrator, "step", step)
+    with pytest.raises(KeyboardInterrupt):
+        validate.cylinder_case("small", out=out)
+    monkeypatch.setattr(ibs.IBIntegrator, "step", orig)
+    msgs = []
+    r2 = validate.cylinder_case("small", out=out, log=msgs.append)
+    assert any("resumed" in m for m in msgs)
+    assert r2["series"]["Cd"] == r1["series"]["Cd"] and r2["Cd"] == r1["Cd"]
