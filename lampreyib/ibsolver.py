@@ -77,14 +77,15 @@ class IBIntegrator:
     body_force : optional callable ``body_force(u, v, fu, fv)`` adding an Eulerian force
         density in place (e.g. :func:`lampreyib.fluid.fringe_force`), evaluated with u^n.
     max_cfl : advective CFL number (max|u| + max|v|) Δt / h above which the run stops (1.0).
-    max_strain : link strain |L − R|/R above which the run stops (None: no check).
+    max_strain : link strain |L − R|/R above which the run stops (default 1.0, i.e. a link at
+        twice its rest length; None: no check). Links of zero rest length are not checked.
     strain_every : check the strain every this many steps.
     backend : None (compiled kernels for spreading, interpolation and link forces) or
         'numpy' (the NumPy references; the fluid's backend is the FluidSolver's own).
     """
 
     def __init__(self, fluid, structure=None, X=None, kind="peskin4", force_fn=None, body_force=None,
-                 max_cfl=1.0, max_strain=None, strain_every=10, backend=None):
+                 max_cfl=1.0, max_strain=1.0, strain_every=10, backend=None):
         if not isinstance(fluid, FluidSolver):
             raise LampreyError(f"fluid must be a FluidSolver, got {type(fluid).__name__}")
         self.fluid = fluid
