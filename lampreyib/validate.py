@@ -262,7 +262,7 @@ def cylinder_config(size="full"):
                 "yc": 4.0, "fringe": [13.0, 16.0], "sigma": 4.0, "T": 60.0, "T_avg": 25.0, "cfl": 0.3,
                 "spacing": 1.0, "target_dt_fraction": 0.5}
     return {"D": 1.0, "U": 1.0, "Re": 100.0, "cells_per_D": 24, "Lx": 24.0, "Ly": 16.0, "xc": 6.0,
-            "yc": 8.0, "fringe": [21.0, 24.0], "sigma": 4.0, "T": 150.0, "T_avg": 60.0, "cfl": 0.15,
+            "yc": 8.0, "fringe": [21.0, 24.0], "sigma": 4.0, "T": 150.0, "T_avg": 60.0, "cfl": 0.075,
             "spacing": 1.0, "target_dt_fraction": 0.5}
 
 
@@ -480,7 +480,7 @@ def add_arguments(parser):
                         help="cylinder only: cross-stream period Ly in diameters (default 16 full, 8 small)")
     parser.add_argument("--cfl", type=float, default=None,
                         help="cylinder only: dt = cfl h / (1.6 U); the target stiffness scales as 1/dt² "
-                             "(default 0.15 full, 0.3 small)")
+                             "(default 0.075 full, 0.3 small)")
 
 
 def _jsonable(d):
