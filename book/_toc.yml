@@ -3,3 +3,4 @@ root: intro
 chapters:
   - file: muscle
   - file: validation
+  - file: body

@@ -10,7 +10,8 @@ if ROOT not in sys.path:
 
 import matplotlib  # noqa: E402
 
-matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
+if "ipykernel" not in sys.modules:   # scripts and tests render off-screen; notebooks keep inline
+    matplotlib.use(os.environ.get("MPLBACKEND", "Agg"))
 import matplotlib.pyplot as plt  # noqa: E402,F401
 
 MODEL = "k"        # model curves (the paper's black)

@@ -38,7 +38,7 @@ def main(args):
         cmd += ["--path-output", args.out]
     env = dict(os.environ)
     env["LAMPREYIB_PROFILE"] = "quick" if args.quick else env.get("LAMPREYIB_PROFILE", "default")
-    env.setdefault("MPLBACKEND", "Agg")
+    env.pop("MPLBACKEND", None)  # the kernels use the inline backend, so figures reach the pages
     print("+", " ".join(cmd), flush=True)
     rc = subprocess.call(cmd, env=env)
     if rc == 0:
