@@ -1,10 +1,10 @@
 """Benchmark of one coupled fluid-structure step on the paper's grid (``lampreyib bench fluid``).
 
 Grid: 7.5 L × 3 L at h = 7.5 L/512 with L = 4π cm (the body length), i.e. 512 × 205 cells,
-rounded up to the FFT-friendly 512 × 208 (Ly = 3.05 L). Structure: a passive, straight
-lamprey-like body (three filaments, 1,283 nodes, 3,841 links; the width profile of MODEL.md
-§2) in water (ρ = 1 g/cm³, μ = 0.01 P), a slightly perturbed flow so that every kernel does
-real work. Reported:
+rounded up to the FFT-friendly 512 × 208 (Ly = 3.05 L). Structure: the passive, straight
+lamprey body of :mod:`lampreyib.body` (three filaments, 1,283 nodes, 4,482 links) in water
+(ρ = 1 g/cm³, μ = 0.01 P), a slightly perturbed flow so that every kernel does real work.
+Reported:
 
 nx, ny, points, links    sizes
 step_ms                  one full coupled step (IBIntegrator.step, compiled kernels), median
@@ -28,56 +28,12 @@ from .ibsolver import IBIntegrator
 BODY_L = 4.0 * np.pi
 
 
-def body_structure(L=BODY_L, x0=None, y0=None, K=1.0e4, n_mid=640, n_lat=320):
-    """A straight, passive lamprey-like body: a midline of n_mid links and two lateral
-    filaments of n_lat links at ±w(s)/2 (Kern & Koumoutsakos width profile), joined by
-    midline neighbour and second-neighbour links, lateral neighbour links, cross links and
-    diagonals. Returns a lampreyib.structure.Structure (links of rest length = initial
-    length, one uniform stiffness K; a stand-in for the swimmer's body in benchmarks)."""
-    from .structure import Structure
+def body_structure(x0, y0):
+    """The passive lamprey body of :mod:`lampreyib.body` (1,283 nodes, 4,482 links), straight,
+    with its head at (x0, y0)."""
+    from .body import BodyConfig, build_body
 
-    x0 = 1.5 * L if x0 is None else x0
-    y0 = 1.5 * L if y0 is None else y0
-    wh, sb, st, wt = 0.04 * L, 0.04 * L, 0.95 * L, 0.01 * L
-
-    def half_width(s):
-        s = np.asarray(s, dtype=float)
-        w = np.where(s < sb, np.sqrt(np.maximum(2 * wh * s - s * s, 0.0)),
-                     np.where(s < st, wh - (wh - wt) * ((s - sb) / (st - sb)) ** 2, wt * (L - s) / (L - st)))
-        return np.maximum(w, 0.0)
-
-    sm = np.linspace(0.0, L, n_mid + 1)
-    sl = np.linspace(0.0, L, n_lat + 1)
-    hw = half_width(sl)
-    mid = np.c_[x0 + sm, np.full_like(sm, y0)]
-    left = np.c_[x0 + sl, y0 + hw]
-    right = np.c_[x0 + sl, y0 - hw]
-    X = np.vstack([mid, left, right])
-    nm, nl = n_mid + 1, n_lat + 1
-    im = np.arange(nm)
-    il = nm + np.arange(nl)
-    ir = nm + nl + np.arange(nl)
-    r = n_mid // n_lat
-    a, b = [], []
-
-    def add(p, q):
-        a.append(np.asarray(p))
-        b.append(np.asarray(q))
-
-    add(im[:-1], im[1:])          # midline neighbours
-    add(im[:-2], im[2:])          # midline second neighbours (bending)
-    for lat in (il, ir):
-        add(lat[:-1], lat[1:])    # lateral neighbours
-        add(lat, im[::r])         # cross links
-        add(lat[:-1], im[r::r])   # diagonals
-        add(lat[1:], im[:-r:r])
-    a = np.concatenate(a)
-    b = np.concatenate(b)
-    # drop degenerate links at the head and tail tips, where the width is zero
-    s = Structure(X)
-    keep = np.hypot(*(X[b] - X[a]).T) > 1e-9 * L
-    s.add_links(a[keep], b[keep], K)
-    return s
+    return build_body(BodyConfig(x_head=x0, y_mid=y0)).structure
 
 
 def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0):
@@ -100,7 +56,7 @@ def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0):
         v += 2.0 * np.sin(kx * xv + ph) * np.cos(ky * yv)
     fl.set_velocity(u, v)
     fl.project()
-    s = body_structure(L, x0=1.5 * L, y0=0.5 * g.Ly)
+    s = body_structure(x0=1.5 * L, y0=0.5 * g.Ly)
     X = s.X + 1e-3 * h * rng.standard_normal(s.X.shape)
     it = IBIntegrator(fl, s, X=X, backend=backend)
     return it
@@ -149,19 +105,12 @@ def run(sizes=True, n=100):
             sc.append({"nx": nx, "ny": ny, "step_ms": ms,
                        "fft_floor_ms": fft_floor(itk.grid, arrays=(itk.fluid._ru, itk.fluid._rv))})
         res["scaling"] = sc
-    try:
-        import scipy
+    import scipy
 
-        cpu = ""
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-        res["machine"] = {"node": platform.node(), "cpu": cpu, "numpy": np.__version__, "scipy": scipy.__version__,
-                          "load_avg_1min": os.getloadavg()[0], "threads": "one (scipy.fft workers=1)"}
-    except OSError:
-        pass
+    from .store import machine
+
+    res["machine"] = dict(machine(), scipy=scipy.__version__, load_avg_1min=os.getloadavg()[0],
+                          threads="one (scipy.fft workers=1)")
     return res
 
 
