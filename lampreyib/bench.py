@@ -11,6 +11,7 @@ def add_arguments(p):
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--fit", action="store_true", help="(muscle) also time one full least-squares fit")
     p.add_argument("--repeat", type=int, default=5, help="repeats; the best is reported (default 5)")
+    p.add_argument("--out", default=None, help="also write the results with provenance to this JSON file")
 
 
 def _best(fn, repeat):
@@ -80,6 +81,12 @@ def main(args):
         from . import bench_fluid
 
         res = bench_fluid.run()
+    if args.out:
+        from .validate import provenance
+
+        rec = dict(res, provenance=provenance(), command=f"lampreyib bench {args.target} --json")
+        with open(args.out, "w") as fh:
+            json.dump(rec, fh, indent=1)
     if args.json:
         print(json.dumps(res, indent=1))
     else:
