@@ -22,4 +22,5 @@ sphinx:
   config:
     suppress_warnings: ["mystnb.unknown_mime_type"]
     nb_render_markdown_format: myst
+    mathjax_path: mathjax/tex-chtml.js
     html_show_sourcelink: false

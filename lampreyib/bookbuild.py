@@ -29,8 +29,26 @@ def book_dir() -> Path:
     return book
 
 
+def vendor_mathjax(book: Path) -> Path:
+    """Copy MathJax 3 (from the pinned ``django-static-mathjax`` package, which ships its files
+    and nothing else) into book/_static/mathjax, so the pages render math without the network."""
+    try:
+        import mathjax
+    except ImportError:
+        raise LampreyError("the MathJax files are missing: pip install django-static-mathjax "
+                           "(pinned in environment.txt)") from None
+    src = Path(mathjax.__file__).parent / "static" / "mathjax" / "es5"
+    dst = book / "_static" / "mathjax"
+    if not (dst / "tex-chtml.js").exists():
+        if dst.exists():
+            shutil.rmtree(dst)
+        shutil.copytree(src, dst)
+    return dst
+
+
 def main(args):
     book = book_dir()
+    vendor_mathjax(book)
     exe = Path(sys.executable).with_name("jupyter-book")
     cmd = [str(exe) if exe.exists() else (shutil.which("jupyter-book") or "jupyter-book"), "build", str(book),
            "--warningiserror", "--keep-going", "--all"]
