@@ -57,7 +57,7 @@ def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0):
     fl.set_velocity(u, v)
     fl.project()
     s = body_structure(x0=1.5 * L, y0=0.5 * g.Ly)
-    X = s.X + 1e-3 * h * rng.standard_normal(s.X.shape)
+    X = s.X.copy()  # the flow deforms the body within the warm-up steps, so every kernel does real work
     it = IBIntegrator(fl, s, X=X, backend=backend)
     return it
 
