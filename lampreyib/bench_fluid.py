@@ -62,6 +62,13 @@ def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0):
     return it
 
 
+def stable_dt(it):
+    """Half the stiff-link stability limit of the body on this grid (as the swimmer runs)."""
+    from .ibsolver import stiffness_dt_limit
+
+    return 0.5 * stiffness_dt_limit(it.grid, it.structure, it.X)[0]
+
+
 def time_steps(it, dt, n=60, warm=5):
     for _ in range(warm):
         it.step(dt)
@@ -75,8 +82,8 @@ def time_steps(it, dt, n=60, warm=5):
 
 def run(sizes=True, n=100):
     """Run the benchmark; returns the dict described in the module docstring."""
-    dt = 1e-4
     it = setup()
+    dt = stable_dt(it)
     g = it.grid
     step_ms, step_min = time_steps(it, dt, n)
     floor = fft_floor(g, arrays=(it.fluid._ru, it.fluid._rv))
@@ -101,7 +108,7 @@ def run(sizes=True, n=100):
                 sc.append({"nx": nx, "ny": ny, "step_ms": step_ms, "fft_floor_ms": floor})
                 continue
             itk = setup(nx, ny)
-            ms, _ = time_steps(itk, dt, max(20, n // 2 if nx < 1000 else n // 4))
+            ms, _ = time_steps(itk, stable_dt(itk), max(20, n // 2 if nx < 1000 else n // 4))
             sc.append({"nx": nx, "ny": ny, "step_ms": ms,
                        "fft_floor_ms": fft_floor(itk.grid, arrays=(itk.fluid._ru, itk.fluid._rv))})
         res["scaling"] = sc
