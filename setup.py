@@ -29,7 +29,7 @@ def extensions():
                 "lampreyib._" + name,
                 sources,
                 include_dirs=["ext"],
-                extra_compile_args=["-O3", "-fno-math-errno"],
+                extra_compile_args=["-O3", "-fno-math-errno", "-fno-trapping-math"],
             )
         )
     return cythonize(
