@@ -1,0 +1,138 @@
+"""`lampreyib sweep`: the 24-swimmer study (or a subset) as independent jobs.
+
+Each case is one run directory OUT/CODE (σ written as ``s``). A finished case (run.h5 present)
+is skipped, an interrupted one (config.json but no run.h5) resumes from its checkpoint, and a
+new one starts. Cases run on local worker processes by default, or on a Dask distributed
+cluster given ``--scheduler ADDRESS`` (for SLURM or PBS, start the cluster with dask-jobqueue
+and pass its scheduler address). Progress is shown per case (a line each time a case starts,
+checkpoints or ends) and overall (a bar over the cases).
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+from .codes import ALL, parse_code
+from .errors import LampreyError
+
+
+def case_dir(out_root, code):
+    return Path(out_root) / parse_code(code).path_name
+
+
+def case_state(out_root, code):
+    """'done', 'interrupted' or 'new'."""
+    d = case_dir(out_root, code)
+    if (d / "run.h5").exists():
+        return "done"
+    if (d / "config.json").exists():
+        return "interrupted"
+    return "new"
+
+
+def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, config=None, progress=False):
+    """Run, resume or skip one case; returns a summary dict. Runs in a worker process (or on a
+    Dask worker): everything it needs is in its arguments."""
+    from .config import SwimmerConfig, profile
+    from .simulation import Runner
+    from .swimmer import Swimmer
+
+    code = parse_code(code).name
+    cfg = SwimmerConfig.from_dict(dict(config, code=code)) if config else profile(profile_name, code)
+    if t_end is not None:
+        cfg.t_end = float(t_end)
+    cfg.validate()
+    d = case_dir(out_root, code)
+    state = case_state(out_root, code)
+    if state == "done":
+        return {"code": code, "status": "skipped (finished)", "dir": str(d), "wall_s": 0.0}
+    t0 = time.perf_counter()
+    sw = Swimmer(cfg)
+    steps_ck = max(1, int(round(cfg.output.checkpoint_s / sw.dt)))
+    r = Runner(sw, cfg.to_dict(), d, cfg.t_end, steps_ck, resume=(state == "interrupted"), progress=progress)
+    prov = r.run()
+    return {"code": code, "status": "resumed and finished" if state == "interrupted" else "finished",
+            "dir": str(d), "wall_s": time.perf_counter() - t0, "sim_time_s": prov["sim_time_s"]}
+
+
+def sweep(codes=None, profile_name="quick", out_root="runs/sweep", workers=None, scheduler=None, t_end=None,
+          config=None, progress=True, log=sys.stderr):
+    """Run every case of ``codes`` (default all 24); returns the list of case summaries."""
+    codes = [parse_code(c).name for c in (codes or ALL)]
+    if len(set(codes)) != len(codes):
+        raise LampreyError("a code is listed twice")
+    out_root = Path(out_root)
+    try:
+        out_root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LampreyError(f"cannot create output directory {out_root}: {exc.strerror or exc}") from None
+    states = {c: case_state(out_root, c) for c in codes}
+    print(f"sweep of {len(codes)} cases ({profile_name}) → {out_root}: "
+          + ", ".join(f"{sum(s == k for s in states.values())} {k}" for k in ("done", "interrupted", "new")),
+          file=log, flush=True)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(codes), unit="case", desc="sweep", file=log)
+    results = []
+
+    def done(res):
+        results.append(res)
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"last: {res['code']} {res['status']}")
+        print(f"  {res['code']}: {res['status']} ({res['wall_s']:.1f} s)", file=log, flush=True)
+
+    args = dict(profile_name=profile_name, out_root=str(out_root), t_end=t_end, config=config)
+    try:
+        if scheduler:
+            from distributed import Client, as_completed
+
+            with Client(scheduler) as client:
+                futs = [client.submit(run_case, c, **args, key=f"lampreyib-{parse_code(c).path_name}-{time.time_ns()}",
+                                      pure=False) for c in codes]
+                for f in as_completed(futs):
+                    done(f.result())
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+
+            n = workers or max(1, min(len(codes), os.cpu_count() or 1))
+            with ProcessPoolExecutor(max_workers=n) as ex:
+                futs = [ex.submit(run_case, c, **args) for c in codes]
+                for f in as_completed(futs):
+                    done(f.result())
+    finally:
+        if bar is not None:
+            bar.close()
+    order = {c: i for i, c in enumerate(codes)}
+    return sorted(results, key=lambda r: order[r["code"]])
+
+
+def add_arguments(p):
+    p.add_argument("--profile", choices=["quick", "paper"], default="quick")
+    p.add_argument("--codes", nargs="+", default=None, help="codes to run (default: all 24)")
+    p.add_argument("--out", default=None, help="root folder of the runs (default runs/PROFILE)")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
+    p.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler, e.g. tcp://host:8786")
+    p.add_argument("--config", default=None, help="configuration JSON (its code is replaced per case)")
+    p.add_argument("--t-end", type=float, default=None, help="simulated time per case, s")
+    p.add_argument("--no-progress", action="store_true")
+
+
+def main(args):
+    import json
+
+    config = None
+    if args.config:
+        from .config import SwimmerConfig
+
+        config = SwimmerConfig.load(args.config).to_dict()
+    if args.workers is not None and args.workers < 1:
+        raise LampreyError(f"--workers must be at least 1, got {args.workers}")
+    res = sweep(args.codes, args.profile, args.out or f"runs/{args.profile}", args.workers, args.scheduler,
+                args.t_end, config, progress=not args.no_progress)
+    print(json.dumps(res, indent=1, ensure_ascii=False))
+    return 0

@@ -1,0 +1,57 @@
+"""The sweep: cases as independent jobs, finished ones skipped, interrupted ones resumed (to the
+same final state), on local processes and on a Dask distributed cluster."""
+import io
+
+import numpy as np
+import pytest
+
+from lampreyib import sweep as sw
+from lampreyib.config import profile
+from lampreyib.errors import LampreyError
+from lampreyib.simulation import FINAL_STATE_FILE, Runner
+from lampreyib.swimmer import Swimmer
+
+T = 0.05
+
+
+def final(d):
+    with np.load(d / FINAL_STATE_FILE) as z:
+        return {k: z[k] for k in z.files if k != "checksum" and not k.startswith("runner__wall")}
+
+
+def test_local_processes_skip_and_resume(tmp_path):
+    out = tmp_path / "s"
+    # an interrupted case, as a killed run leaves it
+    cfg = profile("quick", "000S")
+    cfg.t_end = T
+    cfg.output.checkpoint_s = 0.02
+    Runner(Swimmer(cfg), cfg.to_dict(), out / "000S", T, 80, progress=False, stop_after_steps=110).run()
+    assert sw.case_state(out, "000S") == "interrupted"
+    log = io.StringIO()
+    res = sw.sweep(["VLWs", "000S"], "quick", out, workers=2, t_end=T, config=cfg.to_dict(), progress=False, log=log)
+    assert [r["code"] for r in res] == ["VLWσ", "000S"]
+    assert res[0]["status"] == "finished" and res[1]["status"] == "resumed and finished"
+    assert "1 interrupted, 1 new" in log.getvalue()
+    # the resumed case ends exactly where an uninterrupted run ends
+    Runner(Swimmer(cfg), cfg.to_dict(), tmp_path / "ref", T, 80, progress=False).run()
+    a, b = final(tmp_path / "ref"), final(out / "000S")
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    again = sw.sweep(["VLWs", "000S"], "quick", out, workers=1, t_end=T, config=cfg.to_dict(), progress=False,
+                     log=io.StringIO())
+    assert all(r["status"].startswith("skipped") for r in again)
+
+
+def test_dask_scheduler(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as c:
+        res = sw.sweep(["0000"], "quick", tmp_path / "d", scheduler=c.scheduler_address, t_end=T, progress=False,
+                       log=io.StringIO())
+    assert res[0]["status"] == "finished" and sw.case_state(tmp_path / "d", "0000") == "done"
+
+
+def test_bad_input(tmp_path):
+    with pytest.raises(LampreyError, match="unknown swimmer code"):
+        sw.sweep(["VLX"], "quick", tmp_path, progress=False)
+    with pytest.raises(LampreyError, match="twice"):
+        sw.sweep(["VLWs", "VLWσ"], "quick", tmp_path, progress=False)
