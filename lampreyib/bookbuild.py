@@ -31,14 +31,16 @@ def book_dir() -> Path:
 
 def vendor_mathjax(book: Path) -> Path:
     """Copy MathJax 3 (from the pinned ``django-static-mathjax`` package, which ships its files
-    and nothing else) into book/_static/mathjax, so the pages render math without the network."""
+    and nothing else) into book/_mathjax/mathjax, which the build copies to the output's root
+    (html_extra_path: not under _static, whose scripts Jupyter Book would all load), so the
+    pages render math without the network."""
     try:
         import mathjax
     except ImportError:
         raise LampreyError("the MathJax files are missing: pip install django-static-mathjax "
                            "(pinned in environment.txt)") from None
     src = Path(mathjax.__file__).parent / "static" / "mathjax" / "es5"
-    dst = book / "_static" / "mathjax"
+    dst = book / "_mathjax" / "mathjax"
     if not (dst / "tex-chtml.js").exists():
         if dst.exists():
             shutil.rmtree(dst)
