@@ -1,5 +1,5 @@
 import numpy as np, sys, time
-exec(open('/tmp/tether2.py').read().split("X=pos(0.0)")[0])
+import os; exec(open(os.path.join(os.path.dirname(os.path.abspath(__file__)), 'tether2.py')).read().split("X=pos(0.0)")[0])
 X=pos(0.0)
 st=Structure(X.copy()); st.add_targets(np.arange(st.n_nodes), Kt, X.copy())
 dtc,_=stiffness_dt_limit(g,st,X); dt=0.5*dtc
