@@ -1,8 +1,9 @@
 """`lampreyib book`: build the Jupyter Book (1.x, offline) from the source tree.
 
 The pages execute their code cells at build time; figures read stored run data (or, for
-the single muscle segment, compute it in well under a second). ``--quick`` selects the quick
-profile for pages that distinguish profiles (environment variable LAMPREYIB_PROFILE).
+the single muscle segment, compute it in well under a second). ``--quick`` sets the
+environment variable LAMPREYIB_PROFILE=quick for pages that distinguish profiles (none does
+yet: the swimmer chapters that will are still to come).
 Warnings are errors, so a broken cell or a missing figure fails the build.
 """
 import os
@@ -15,7 +16,9 @@ from .errors import LampreyError
 
 
 def add_arguments(p):
-    p.add_argument("--quick", action="store_true", help="regenerate figures from quick-profile runs")
+    p.add_argument("--quick", action="store_true",
+                   help="set LAMPREYIB_PROFILE=quick for the pages (no page runs swimmers yet, so today "
+                        "both modes build the same book)")
     p.add_argument("--out", default=None, help="output folder (default book/_build)")
     p.add_argument("--all", action="store_true", help="rebuild every page")
 
