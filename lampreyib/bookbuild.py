@@ -20,7 +20,6 @@ def add_arguments(p):
                    help="set LAMPREYIB_PROFILE=quick for the pages (no page runs swimmers yet, so today "
                         "both modes build the same book)")
     p.add_argument("--out", default=None, help="output folder (default book/_build)")
-    p.add_argument("--all", action="store_true", help="rebuild every page")
 
 
 def book_dir() -> Path:
