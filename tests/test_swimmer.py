@@ -138,3 +138,23 @@ def test_unwritable_output_and_mismatched_resume(tmp_path):
     r = cli("run", "000S", "--t-end", "0.05", "--out", str(out))
     assert r.returncode == 2 and "already holds a run" in r.stderr
     assert (out / store.RUN_FILE).read_bytes() == before
+
+
+def test_compact_run_analyses_like_the_full_one(tmp_path):
+    """A 1-s quick run, compacted (midline every 4th node, summed work, muscles every 2nd
+    segment): the analysis gives the same speed and energetics, and kinematics within 2%."""
+    from lampreyib.analysis import analyze
+
+    cfg = small("VLWσ", t_end=1.0)
+    cfg.output.checkpoint_s = 0.5
+    Runner(Swimmer(cfg), cfg.to_dict(), tmp_path / "full", cfg.t_end, 2000, progress=False).run()
+    store.compact(tmp_path / "full", tmp_path / "compact")
+    a = analyze(tmp_path / "full", skip_cycles=0)
+    b = analyze(tmp_path / "compact", skip_cycles=0)
+    for k in ("U_Ls", "CoT", "CP", "W_pos", "W_neg", "Re"):
+        assert b[k] == pytest.approx(a[k], rel=1e-9), k
+    for k in ("A_L", "St"):
+        assert b[k] == pytest.approx(a[k], rel=0.02), k
+    run = store.Run(tmp_path / "compact")
+    assert run["nodes"]["X"].shape[1] == 161 and run["muscle"]["Pc"].shape[1] == sum(1 for _ in range(0, 564, 2))
+    assert run.provenance["compacted_from"].endswith("full")
