@@ -2,7 +2,7 @@ title: lampreyib
 author: the lampreyib developers
 copyright: "2026"
 only_build_toc_files: true
-exclude_patterns: ["_build", "_mathjax", "**.ipynb_checkpoints"]
+exclude_patterns: ["_build", "_extra", "**.ipynb_checkpoints"]
 
 execute:
   execute_notebooks: force
@@ -26,7 +26,7 @@ sphinx:
     suppress_warnings: ["mystnb.unknown_mime_type"]
     nb_render_markdown_format: myst
     mathjax_path: ../mathjax/tex-chtml.js
-    html_extra_path: ["_mathjax"]
+    html_extra_path: ["_extra"]
     html_context:
       default_mode: light
     html_show_sourcelink: false

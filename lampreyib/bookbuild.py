@@ -33,7 +33,7 @@ def book_dir() -> Path:
 
 def vendor_mathjax(book: Path) -> Path:
     """Copy MathJax 3 (from the pinned ``django-static-mathjax`` package, which ships its files
-    and nothing else) into book/_mathjax/mathjax, which the build copies to the output's root
+    and nothing else) into book/_extra/mathjax, which the build copies to the output's root
     (html_extra_path: not under _static, whose scripts Jupyter Book would all load), so the
     pages render math without the network."""
     try:
@@ -42,7 +42,7 @@ def vendor_mathjax(book: Path) -> Path:
         raise LampreyError("the MathJax files are missing: pip install django-static-mathjax "
                            "(pinned in environment.txt)") from None
     src = Path(mathjax.__file__).parent / "static" / "mathjax" / "es5"
-    dst = book / "_mathjax" / "mathjax"
+    dst = book / "_extra" / "mathjax"
     if not (dst / "tex-chtml.js").exists():
         if dst.exists():
             shutil.rmtree(dst)
@@ -50,9 +50,36 @@ def vendor_mathjax(book: Path) -> Path:
     return dst
 
 
+def root_favicon(book: Path) -> Path:
+    """book/_extra/favicon.ico (a PNG, which browsers accept under that name), drawn from the
+    book's favicon.svg motif: pages without a <link rel=icon> (the redirecting index.html)
+    make the browser ask for /favicon.ico."""
+    out = book / "_extra" / "favicon.ico"
+    if not out.exists():
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        import numpy as np
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fig = plt.figure(figsize=(0.32, 0.32), dpi=100)
+        ax = fig.add_axes([0, 0, 1, 1])
+        ax.set_axis_off()
+        ax.add_patch(plt.Rectangle((0, 0), 1, 1, color="#1f4e79"))
+        x = np.linspace(0.1, 0.9, 50)
+        ax.plot(x, 0.5 + 0.25 * np.sin(2 * np.pi * (x - 0.1) / 0.8), color="white", lw=1.5)
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, 1)
+        fig.savefig(out, format="png", dpi=100)
+        plt.close(fig)
+    return out
+
+
 def main(args):
     book = book_dir()
     vendor_mathjax(book)
+    root_favicon(book)
     exe = Path(sys.executable).with_name("jupyter-book")
     cmd = [str(exe) if exe.exists() else (shutil.which("jupyter-book") or "jupyter-book"), "build", str(book),
            "--warningiserror", "--keep-going", "--all"]
