@@ -17,7 +17,6 @@ scaling                  step_ms at three grid sizes (the domain fixed, h halved
 """
 import json
 import os
-import platform
 import time
 
 import numpy as np
@@ -40,7 +39,6 @@ def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0):
     """The benchmark integrator: grid nx × ny with h = 7.5 L / nx, the passive body, a
     smooth divergence-free flow of a few cm/s."""
     g = Grid(nx, ny, 7.5 * L / nx)
-    h = g.h
     fl = FluidSolver(g, rho=1.0, mu=0.01, backend=backend)
     rng = np.random.default_rng(seed)
     # a smooth, divergence-free perturbation (a few Fourier modes)

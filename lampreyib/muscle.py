@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _muscle
-from .codes import SPRING_SIGMA, SPRING_SOFT, SPRING_STIFF, Code, parse_code
+from .codes import SPRING_SIGMA, SPRING_STIFF, parse_code
 from .errors import LampreyError
 
 PARAM_NAMES = ("alpha_m", "alpha_p", "alpha_min", "alpha_max", "lambda2", "lambda_min",

@@ -30,7 +30,7 @@ from .config import SwimmerConfig
 from .errors import LampreyError
 from .fluid import FluidSolver, Grid
 from .ibsolver import IBIntegrator, stiffness_dt_limit
-from .muscle import TABLE1, MuscleBank
+from .muscle import TABLE1
 
 
 class Swimmer:

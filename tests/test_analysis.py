@@ -79,7 +79,7 @@ def test_work_and_cost_of_transport():
     F0, a = 100.0, 0.1
     F = F0 * (1 + np.sin(w * t)) / 2
     dL = -a * w * np.sin(w * t)
-    P = -F * dL  # = F0 a w (sin + sin²)/2
+    # the power is −F·dL/dt = F0 a w (sin + sin²)/2
     # per cycle: ∫ (sin + sin²) over the positive/negative parts, done numerically on a fine grid
     tt = np.linspace(0, 1, 200001)
     p = F0 * a * w * (np.sin(w * tt) + np.sin(w * tt) ** 2) / 2

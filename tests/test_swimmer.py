@@ -1,7 +1,5 @@
 """The coupled swimmer at a small size: free-swimmer balance, exact resume (also after SIGKILL,
 through the command line), bad input."""
-import json
-import os
 import signal
 import subprocess
 import sys
@@ -12,7 +10,6 @@ import pytest
 
 from lampreyib import store
 from lampreyib.config import profile
-from lampreyib.errors import LampreyError
 from lampreyib.simulation import FINAL_STATE_FILE, Runner
 from lampreyib.swimmer import Swimmer
 
