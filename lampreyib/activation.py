@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import LampreyError
+from .errors import LampreyError, check_number
 from .muscle import P0_TABLE1, MuscleBank
 
 LEFT, RIGHT = 0, 1
@@ -45,11 +45,7 @@ P0_CGS = P0_TABLE1 * 1e4
 
 
 def _finite(name, v, positive=True, allow_zero=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-        raise LampreyError(f"activation parameter {name} = {v!r}; expected a finite number")
-    if positive and (v < 0 or (v == 0 and not allow_zero)):
-        raise LampreyError(f"activation parameter {name} = {v!r}; expected {'≥' if allow_zero else '>'} 0")
-    return float(v)
+    return check_number("activation parameter", name, v, positive=positive, allow_zero=allow_zero)
 
 
 def _side(side):

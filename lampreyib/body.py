@@ -63,7 +63,7 @@ from typing import Callable, Optional
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from .errors import LampreyError
+from .errors import LampreyError, check_number
 from .structure import Structure
 
 #: body length [cm] (MODEL.md §2)
@@ -122,10 +122,7 @@ KK2006 = KernKoumoutsakos()
 
 
 def _check_positive(name, v, allow_zero=False):
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v) \
-            or v < 0 or (v == 0 and not allow_zero):
-        want = "≥ 0" if allow_zero else "> 0"
-        raise LampreyError(f"body parameter {name} = {v!r}; expected a finite number {want}")
+    return check_number("body parameter", name, v, allow_zero=allow_zero)
 
 
 # --------------------------------------------------------------------------- configuration
@@ -191,9 +188,7 @@ class BodyConfig:
         if self.head_passive >= 1:
             raise LampreyError(f"body parameter head_passive = {self.head_passive!r}; expected a fraction in [0, 1)")
         for k in ("x_head", "y_mid", "lat_exponent"):
-            v = getattr(self, k)
-            if not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-                raise LampreyError(f"body parameter {k} = {v!r}; expected a finite number")
+            check_number("body parameter", k, getattr(self, k), positive=False)
         if self.width is not None and not callable(self.width):
             raise LampreyError(f"body parameter width must be None or a callable width(s), got {type(self.width).__name__}")
 
@@ -644,7 +639,6 @@ def bending_test(body, kappa0=1e-3, sign=+1):
     k0 = float(sign) * kappa0
     F = bending_loads(body, k0)
     X, info = solve_static(body, F, X_guess=_arc_guess(body, k0))
-    n = body.n_segments
     s = body.s_muscle
     M = internal_moment(body, X, s, body.midline[1::2])
     kap = section_curvature(body, X)

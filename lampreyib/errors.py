@@ -3,3 +3,18 @@
 
 class LampreyError(ValueError):
     """Bad input or an impossible request, with a message that names the problem."""
+
+
+def check_number(what, name, v, positive=True, allow_zero=False):
+    """``v`` as a float, or LampreyError naming ``what name`` (e.g. "body parameter E").
+
+    It must be a finite real number (not a bool); with ``positive`` also > 0 (≥ 0 with
+    ``allow_zero``)."""
+    import math
+    import numbers
+
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+        raise LampreyError(f"{what} {name} = {v!r}; expected a finite number")
+    if positive and (v < 0 or (v == 0 and not allow_zero)):
+        raise LampreyError(f"{what} {name} = {v!r}; expected {'≥' if allow_zero else '>'} 0")
+    return float(v)
