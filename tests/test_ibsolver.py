@@ -7,7 +7,7 @@ from lampreyib.errors import LampreyError
 from lampreyib.fluid import FluidSolver, Grid
 from lampreyib.ibsolver import BlowUp, IBIntegrator, safe_dt, stiffness_dt_limit
 from lampreyib.structure import Structure
-from lampreyib.validate import membrane_structure, polygon_area
+from lampreyib.validate import _stable, membrane_structure, polygon_area
 
 pytest.importorskip("lampreyib._fluid")
 
@@ -93,13 +93,7 @@ def test_measured_limit_matches_estimate():
     assert abs(sd - 0.8 * dtc) < 1e-3 * dtc
 
     def stable(dt, steps=300):
-        it = IBIntegrator(FluidSolver(g, rho=1.0, mu=0.01), s)
-        try:
-            for _ in range(steps):
-                it.step(dt)
-        except LampreyError:
-            return False
-        return True
+        return _stable(lambda: IBIntegrator(FluidSolver(g, rho=1.0, mu=0.01), s), dt, steps)
 
     assert stable(sd)
     assert stable(0.9 * dtc)
