@@ -230,6 +230,19 @@ void fluid_spectral_solve(int ny, int nk, double *restrict uh, double *restrict 
 #define RHS_CALL ny, nx, u, v, nuh, nvh, fu, fv, ru, rv, buf, h, dt, nu, inv_rho, c_new, c_old, ck, \
     has_force, zero_force, umax_out, vmax_out, finite_out
 
+#if DISPATCH_AVX2
+/* Whether this CPU runs the AVX2+FMA versions (checked once). */
+static int have_avx2_fma(void)
+{
+    static int have = -1;
+    if (have < 0) {
+        __builtin_cpu_init();
+        have = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    }
+    return have;
+}
+#endif
+
 __attribute__((noinline)) static void explicit_rhs_default(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
 
 #if DISPATCH_AVX2
@@ -239,12 +252,7 @@ __attribute__((target("avx2,fma"), noinline)) static void explicit_rhs_avx2(RHS_
 void fluid_explicit_rhs(RHS_ARGS)
 {
 #if DISPATCH_AVX2
-    static int have_avx2 = -1;
-    if (have_avx2 < 0) {
-        __builtin_cpu_init();
-        have_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    }
-    if (have_avx2) {
+    if (have_avx2_fma()) {
         explicit_rhs_avx2(RHS_CALL);
         return;
     }
@@ -306,12 +314,7 @@ __attribute__((target("avx2,fma"), noinline)) static void spectral_cached_avx2(S
 void fluid_spectral_solve_cached(SP_ARGS)
 {
 #if DISPATCH_AVX2
-    static int have_avx2 = -1;
-    if (have_avx2 < 0) {
-        __builtin_cpu_init();
-        have_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    }
-    if (have_avx2) {
+    if (have_avx2_fma()) {
         spectral_cached_avx2(SP_CALL);
         return;
     }

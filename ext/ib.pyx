@@ -74,6 +74,15 @@ cdef inline long _wrap(long i, long n) noexcept nogil:
     return i
 
 
+cdef inline void _columns(long* ii, long i0, long nx, int W) noexcept nogil:
+    """The W column indices i0, i0+1, … wrapped into [0, nx) (i0 is already in range)."""
+    cdef long a
+    for a in range(W):
+        ii[a] = i0 + a
+        if ii[a] >= nx:
+            ii[a] -= nx
+
+
 cdef inline void _spread_point(double* base, long nx, long i0, long j0, long ny,
                                const double* wx, const double* wy, double f, int W) noexcept nogil:
     """Add f·wx[a]·wy[b] to the W×W cells starting at (j0, i0) (already wrapped into the grid)."""
@@ -81,10 +90,7 @@ cdef inline void _spread_point(double* base, long nx, long i0, long j0, long ny,
     cdef long a, b, jj
     cdef double fb
     cdef double* rowp
-    for a in range(W):
-        ii[a] = i0 + a
-        if ii[a] >= nx:
-            ii[a] -= nx
+    _columns(ii, i0, nx, W)
     for b in range(W):
         jj = j0 + b
         if jj >= ny:
@@ -102,10 +108,7 @@ cdef inline double _interp_point(const double* base, long nx, long i0, long j0, 
     cdef long a, b, jj
     cdef double acc = 0.0, row
     cdef const double* rowp
-    for a in range(W):
-        ii[a] = i0 + a
-        if ii[a] >= nx:
-            ii[a] -= nx
+    _columns(ii, i0, nx, W)
     for b in range(W):
         jj = j0 + b
         if jj >= ny:
