@@ -67,16 +67,17 @@ def config_hash(config: dict) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def git_commit(repo=None):
-    """(commit, dirty) of the source tree lampreyib runs from, or (None, None)."""
+def git_commit(repo=None, paths=None):
+    """(commit, dirty) of the source tree lampreyib runs from, or (None, None). ``dirty`` tells
+    whether tracked files (only ``paths``, relative to the tree, if given) have uncommitted changes."""
     repo = repo or Path(__file__).resolve().parent.parent
     try:
         c = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
                            timeout=10)
         if c.returncode != 0:
             return None, None
-        d = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
-                           capture_output=True, text=True, timeout=10)
+        d = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no", "--"]
+                           + list(paths or []), capture_output=True, text=True, timeout=10)
         return c.stdout.strip(), bool(d.stdout.strip())
     except (OSError, subprocess.SubprocessError):
         return None, None

@@ -19,8 +19,6 @@ Units: each case is nondimensional (ρ = 1, the velocity and length scales = 1) 
 """
 import json
 import os
-import platform
-import subprocess
 import sys
 import time
 
@@ -50,32 +48,19 @@ SOLVER_FILES = ("lampreyib/fluid.py", "lampreyib/ibsolver.py", "lampreyib/valida
 
 
 def provenance():
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
-                                timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--"] + list(SOLVER_FILES), cwd=here,
-                               capture_output=True, text=True, timeout=10).stdout.strip() != ""
-    except (OSError, subprocess.SubprocessError):
-        commit, dirty = "unknown", None
-    cpu = platform.processor() or ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
     import scipy
 
+    from .store import git_commit, machine
+
+    commit, dirty = git_commit(paths=SOLVER_FILES)
+    m = machine()
     return {
-        "git_commit": commit,
+        "git_commit": commit or "unknown",
         "git_dirty": dirty,
-        "machine": platform.node(),
-        "cpu": cpu,
-        "python": sys.version.split()[0],
-        "numpy": np.__version__,
+        "machine": m["node"],
+        "cpu": m.get("cpu", m["processor"]),
+        "python": m["python"],
+        "numpy": m["numpy"],
         "scipy": scipy.__version__,
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
