@@ -24,10 +24,15 @@ Muscle force (MODEL.md §2)
     link_tension=T)``); taper_i = w_i/w_max; Pc_i from :class:`lampreyib.muscle.MuscleBank`,
     which takes the segment length and rate in units of the rest length L0 (the link length of
     the straight body): L/L0 and (dL/dt)/L0 [1/s].
-    Default Fmax = P0·w_max/6 ≈ 1.0e5 dyn/cm: the isometric stress P0 = 60.86 mN/mm² acting on
-    the lateral fibre of a three-fibre beam with the body's second moment (each lateral fibre
-    has a cross-section w/6 at ±w/2: 2·(w/6)·(w/2)² = w³/12). This is a starting value; the
-    swimmer calibrates Fmax (e.g. to a tail-beat amplitude of 0.12 L).
+    Default Fmax = 2·P0·w_max/6 = P0·w_max/3 ≈ 2.0e5 dyn/cm. P0·w_max/6 is the isometric stress
+    P0 = 60.86 mN/mm² acting on the lateral fibre of a three-fibre beam with the body's second
+    moment (each lateral fibre has a cross-section w/6 at ±w/2: 2·(w/6)·(w/2)² = w³/12). The
+    factor 2 is the calibration: on the paper grid `VLWσ` then reaches a tail-beat excursion of
+    about 0.22–0.24 L peak to peak, the paper's "amplitude of about 0.12 L" read as half the
+    peak-to-peak excursion, the reading under which its Strouhal number fA/U ≈ 0.5 at
+    U ≈ 0.5 L/s holds (with the full excursion, 0.12 L would give St ≈ 0.24). At P0·w_max/6
+    the excursion was 0.128 L peak to peak and the swimmer barely moved (book, "Body, fluid
+    and coupling").
 """
 from __future__ import annotations
 
@@ -138,8 +143,9 @@ def stimulus(t, s_muscle, side, wave: ActivationWave | None = None):
 
 
 def default_fmax(body):
-    """P0·w_max/6 [dyn/cm] (module docstring): the isometric force of a lateral fibre of the widest section."""
-    return P0_CGS * body.w_max / 6.0
+    """2·P0·w_max/6 [dyn/cm] (module docstring): twice the isometric force of a lateral fibre of
+    the widest section, calibrated to the paper's tail-beat amplitude."""
+    return 2.0 * P0_CGS * body.w_max / 6.0
 
 
 class MuscleDrive:

@@ -37,7 +37,7 @@ class ActivationConfig:
     period: float = 1.0          #: s
     duty: float = 0.36           #: fraction of the period each muscle is stimulated
     v_act_Ls: float = 0.93       #: speed of the wave head → tail, body lengths per second
-    Fmax: float | None = None    #: muscle force scale, dyn/cm (F = Fmax·taper·Pc); None: P0·w_max/6
+    Fmax: float | None = None    #: muscle force scale, dyn/cm (F = Fmax·taper·Pc); None: P0·w_max/3 (activation.default_fmax)
     ramp_cycles: float = 0.0     #: 0: full force from t = 0
 
 
@@ -49,7 +49,18 @@ class NumericsConfig:
     #: time constant (s) of a first-order low-pass filter on the length rate the muscles see
     #: (0: none). The force-velocity factor α(vc) makes each muscle a damper acting explicitly on
     #: the IB nodes; unfiltered it sets off a grid-scale oscillation (see the book).
-    muscle_rate_filter_s: float = 0.005
+    muscle_rate_filter_s: float = 0.01
+    #: stiffness-proportional (Rayleigh) damping of every link, β in s: a tension β·K·dL/dt
+    #: along each link (0: none). Equal and opposite on the two end nodes, so the body stays a
+    #: free swimmer. It damps the stiff grid-scale modes of the explicit IB scheme (damping
+    #: ratio β·ω/2 at angular frequency ω) and leaves the 1-Hz body wave alone.
+    link_damping_s: float = 0.0
+    #: standard deviation, in grid spacings h, of a Gaussian smoothing along each side of the
+    #: length rate the muscles see (0: none). A muscle link is a fifth of a cell long; the
+    #: force-velocity factor α(vc) couples rate differences between neighbouring links, which
+    #: the grid cannot resolve, and explicitly that coupling is unstable at the grid scale.
+    #: σ = h removes wavelengths of 2h (factor 0.007) and keeps the body wave (0.99 at 0.8 L).
+    muscle_rate_smooth_h: float = 1.0
 
 
 @dataclass
@@ -130,7 +141,7 @@ class SwimmerConfig:
                 v = getattr(obj, f.name)
                 if f.name in ("kernel",) or (f.name == "Fmax" and v is None):
                     continue
-                num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s"))
+                num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h"))
         if not (0 < self.activation.duty < 1):
             raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
         if int(self.fluid.nx) != self.fluid.nx or self.fluid.nx < 16:

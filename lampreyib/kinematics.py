@@ -80,8 +80,8 @@ def curvature(X, n=None, window=None):
     """Signed curvature κ (frames, m) and arclength s (frames, m) of polylines X (frames, k, 2).
 
     With ``n`` the line is first resampled at n points equally spaced in arclength, and with
-    ``window`` (a length) the tangent angle θ(s) is smoothed by a Savitzky–Golay filter of that
-    width before κ = dθ/ds: node-scale noise (IB bodies carry many nodes per grid cell) would
+    ``window`` (a length) the tangent angle θ(s) is smoothed by a Gaussian of standard deviation
+    window/2 before κ = dθ/ds: node-scale noise (IB bodies carry many nodes per grid cell) would
     otherwise swamp the curvature. Without either, centred differences on the nodes.
     """
     X = np.asarray(X, float)
@@ -99,19 +99,32 @@ def curvature(X, n=None, window=None):
     theta = np.unwrap(np.arctan2(d[..., 1], d[..., 0]), axis=1)
     smid = 0.5 * (s[:, 1:] + s[:, :-1])
     if window is not None and n is not None:
-        from scipy.signal import savgol_filter
+        from scipy.ndimage import gaussian_filter1d
 
         ds = s[:, 1] - s[:, 0]
-        wl = int(round(window / float(np.mean(ds)))) | 1
-        wl = max(5, min(wl, theta.shape[1] - (1 - theta.shape[1] % 2)))
-        kappa = np.stack([savgol_filter(theta[f], wl, 3, deriv=1, delta=float(ds[f]))
-                          for f in range(theta.shape[0])])
+        # Gaussian of standard deviation window/2: it passes a body wave of wavelength 0.8 L
+        # (97% at window = 0.1 L) and removes the node-scale kinks of an IB body entirely
+        sig = 0.5 * window / float(np.mean(ds))
+        # odd (point) reflection at the ends keeps a linear trend of θ, so that the curvature
+        # near the ends is not pulled towards zero
+        # (about the end value of a straight-line fit over the last σ, not the noisy end point)
+        p = min(int(4 * sig) + 1, theta.shape[1] - 1)
+        q = max(2, min(int(sig) + 1, theta.shape[1]))
+        j = np.arange(q)
+        a0 = np.polyfit(j, theta[:, :q].T, 1)
+        a1 = np.polyfit(j, theta[:, -q:].T, 1)
+        e0 = a0[1][:, None]
+        e1 = (a1[0] * (q - 1) + a1[1])[:, None]
+        ext = np.concatenate([2 * e0 - theta[:, p:0:-1], theta,
+                              2 * e1 - theta[:, -2:-p - 2:-1]], axis=1)
+        th_s = gaussian_filter1d(ext, sig, axis=1, mode="nearest")[:, p:p + theta.shape[1]]
+        kappa = np.gradient(th_s, axis=1) / ds[:, None]
     else:
         kappa = np.gradient(theta, axis=1) / np.gradient(smid, axis=1)
     return kappa, smid
 
 
-def curvature_peaks(kappa, s, smin, smax, min_rel=0.1):
+def curvature_peaks(kappa, s, smin, smax, min_rel=0.2):
     """Local extrema of κ(s) in smin < s < smax for one frame: (positions, signs).
 
     Extrema weaker than ``min_rel`` × max|κ| in the window are ignored."""
@@ -134,7 +147,7 @@ def curvature_peaks(kappa, s, smin, smax, min_rel=0.1):
     return np.array(pos), np.sign(k[idx])
 
 
-def body_wave(t, Xm, length, t0, t1, smin=0.15, smax=0.95, n=641, smooth_L=0.08, lag_s=0.1):
+def body_wave(t, Xm, length, t0, t1, smin=0.15, smax=0.95, n=641, smooth_L=0.1, lag_s=0.1):
     """Wavelength (length units) and wave speed (length/s) of the body's curvature wave.
 
     The midline is resampled at ``n`` points and its tangent angle smoothed over ``smooth_L``·L

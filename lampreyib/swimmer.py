@@ -73,6 +73,20 @@ class Swimmer:
         self.side = d.side[d.active_index]
         self.dt = float(config.numerics.dt)
         self.tau_v = float(config.numerics.muscle_rate_filter_s)
+        self.beta = float(config.numerics.link_damping_s)
+        # along-body Gaussian smoothing of the muscles' rate: one matrix per side, rows sum to 1
+        sig = float(config.numerics.muscle_rate_smooth_h) * h
+        self._smooth = None
+        if sig > 0:
+            n_a = self.s_muscle.size
+            S = np.zeros((n_a, n_a))
+            for sd in np.unique(self.side):
+                idx = np.flatnonzero(self.side == sd)
+                ds_ = self.s_muscle[idx][:, None] - self.s_muscle[idx][None, :]
+                w = np.exp(-0.5 * (ds_ / sig) ** 2)
+                S[np.ix_(idx, idx)] = w / w.sum(axis=1, keepdims=True)
+            self._smooth = S
+        self._cK = self.beta * b.structure.link_K
         if 0 < self.tau_v < self.dt:
             raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
         fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu)
@@ -100,10 +114,11 @@ class Swimmer:
     def _forces(self, t, X, V):
         d = self.drive
         self._Lm, V_rel = d.inputs(X, V)
+        V_m = V_rel if self._smooth is None else self._smooth @ V_rel
         if self.tau_v > 0:   # low-pass filter of the rate the muscle sees (see NumericsConfig)
-            self._Vm += (self.dt / self.tau_v) * (V_rel - self._Vm)
+            self._Vm += (self.dt / self.tau_v) * (V_m - self._Vm)
         else:
-            self._Vm[:] = V_rel
+            self._Vm[:] = V_m
         self._u = d.stimulus(t)
         Pc = self.bank.step(self._Lm, self._Vm, self._u, self.dt)
         if self.ramp > 0:
@@ -113,7 +128,10 @@ class Swimmer:
         p = -self.force * self.dLdt * self.dt
         self.W_pos += np.maximum(p, 0.0)
         self.W_neg += np.minimum(p, 0.0)
-        return self.ib.structure.forces(X, link_tension=d.link_tension(Pc))
+        T = d.link_tension(Pc)
+        if self.beta > 0:
+            T = T + self._cK * self.ib.structure.link_rates(X, V)
+        return self.ib.structure.forces(X, link_tension=T)
 
     def step(self):
         self.ib.step(self.dt)

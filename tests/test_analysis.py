@@ -44,6 +44,23 @@ def test_wavelength_and_wave_speed(lam_L, f):
     assert out["phase_lag"] == pytest.approx(1 - c / (0.93 * L), rel=1e-12)
 
 
+def test_body_wave_with_node_scale_noise():
+    """An IB midline carries kinks at the node scale (here lateral noise of 3e-4 cm on nodes
+    0.02 cm apart, as on the paper-profile swimmer, whose raw curvature it would dominate).
+    The smoothed curvature still gives λ and the wave speed within 3%."""
+    lam = 0.8 * L
+    t, X = travelling_wave(lam=lam, a=lambda s: np.full_like(s, 0.03 * L), fps=50)
+    rng = np.random.default_rng(1)
+    X = X.copy()
+    X[..., 1] += 3e-4 * rng.standard_normal(X.shape[:2])
+    k_raw, _ = kin.curvature(X[:1])
+    k_true = (0.03 * L) * (2 * np.pi / lam) ** 2
+    assert np.std(k_raw[0]) > 3 * k_true        # the noise swamps the raw curvature
+    w, c = kin.body_wave(t, X, L, 1.0, 4.0)
+    assert w == pytest.approx(lam, rel=0.03)
+    assert c == pytest.approx(lam, rel=0.03)
+
+
 def test_wave_speed_with_growing_envelope():
     """With an amplitude growing fivefold towards the tail, the extrema of curvature are no longer
     at fixed phases of the wave, so peak tracking (the paper's method) is biased: here the speed
