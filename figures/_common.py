@@ -29,3 +29,31 @@ def cli(make_figure, name, doc):
     fig = make_figure()
     fig.savefig(a.out, dpi=130, bbox_inches="tight")
     print(a.out)
+
+
+# -- where the swimmer runs are ---------------------------------------------------------------
+PAPER_DATA = os.path.join(HERE, "data", "paper")
+
+
+def data_root():
+    """Folder of the swimmer runs the figures read: $LAMPREYIB_DATA if set (the quick build
+    points it at runs computed on the spot), else the committed paper-profile results
+    figures/data/paper. One sub-folder per code, σ written as s (VLWs, 000S, ...), each holding
+    a run.h5 readable by lampreyib.store.Run (full or compact form)."""
+    return os.environ.get("LAMPREYIB_DATA", PAPER_DATA)
+
+
+def run_dir(code, root=None):
+    from lampreyib.codes import parse_code
+    return os.path.join(root or data_root(), parse_code(code).path_name)
+
+
+def load_run(code, root=None):
+    """lampreyib.store.Run of one code under the data root (LampreyError if it is missing)."""
+    from lampreyib.errors import LampreyError
+    from lampreyib.store import Run
+    d = run_dir(code, root)
+    if not os.path.exists(os.path.join(d, "run.h5")):
+        raise LampreyError(f"no finished run of {code} under {root or data_root()} (expected {d}/run.h5); "
+                           f"run `lampreyib sweep` or build the book with --quick")
+    return Run(d)

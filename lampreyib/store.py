@@ -198,12 +198,17 @@ class Run:
         return group in self.groups
 
 
-def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=None):
+def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=None, muscle_stride=1,
+            vorticity=False, vorticity_coarsen=2, vorticity_step=0.05):
     """Write the compact form of a finished run (what the figures and the analysis need) to
     ``out_dir/run.h5``: the midline (every ``midline_every``-th node) at the node rate, the
     centre of mass and the total cumulative work at the energy rate, the muscle state of every
-    ``muscle_every``-th segment (optionally only for t in ``muscle_window``), the static arrays
-    of those, the configuration, metadata and provenance. Readable by :class:`Run` and by
+    ``muscle_every``-th segment at every ``muscle_stride``-th sample (optionally only for t in
+    ``muscle_window``), the static arrays of those, the configuration, metadata and provenance.
+    With ``vorticity`` the vorticity frames are kept too, averaged over blocks of
+    ``vorticity_coarsen``² cells, rounded to multiples of ``vorticity_step`` (1/s) and stored
+    as float16 (the far field becomes exact zeros, which compress well); ``metadata
+    ["vorticity_h"]`` is their spacing. Readable by :class:`Run` and by
     :func:`lampreyib.analysis.analyze` like the full file.
     """
     run = Run(run_dir)
@@ -220,12 +225,24 @@ def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=Non
     m = run["muscle"]
     sel = np.ones(m["t"].shape, bool) if muscle_window is None else \
         (m["t"] >= muscle_window[0] - 1e-9) & (m["t"] <= muscle_window[1] + 1e-9)
+    sel = np.flatnonzero(sel)[::max(1, int(muscle_stride))]
     seg = np.arange(0, m["Pc"].shape[1], muscle_every)
     g["muscle"] = {k: (v[sel][:, seg] if v.ndim == 2 else v[sel]) for k, v in m.items()}
     g["static"] = {"midline": np.arange(keep_nodes.size), "node_index": keep_nodes,
                    "muscle_index": seg, **{k: np.asarray(st[k])[seg] for k in ("s_muscle", "side", "taper", "L0")}}
-    prov = dict(run.provenance, compacted_from=str(run_dir), compact={"midline_every": midline_every,
-                "muscle_every": muscle_every, "muscle_window": muscle_window})
+    meta = dict(run.metadata)
+    if vorticity and "vorticity" in run:
+        w = np.asarray(run["vorticity"]["w"], dtype=np.float32)
+        c = max(1, int(vorticity_coarsen))
+        nf, ny, nx = w.shape
+        w = w[:, : ny - ny % c, : nx - nx % c].reshape(nf, ny // c, c, nx // c, c).mean(axis=(2, 4))
+        w = (np.round(w / vorticity_step) * vorticity_step).astype(np.float16)
+        g["vorticity"] = {"t": run["vorticity"]["t"], "w": w}
+        meta["vorticity_h"] = float(meta.get("grid", {}).get("h", 1.0)) * c
+    prov = dict(run.provenance, compacted_from=str(run_dir), compact={
+        "midline_every": midline_every, "muscle_every": muscle_every, "muscle_window": muscle_window,
+        "muscle_stride": muscle_stride, "vorticity": bool(vorticity), "vorticity_coarsen": vorticity_coarsen,
+        "vorticity_step": vorticity_step})
     Path(out_dir).mkdir(parents=True, exist_ok=True)
-    write_h5(Path(out_dir) / RUN_FILE, g, {"config": run.config, "provenance": prov, "metadata": run.metadata})
+    write_h5(Path(out_dir) / RUN_FILE, g, {"config": run.config, "provenance": prov, "metadata": meta})
     return Path(out_dir) / RUN_FILE
