@@ -1,0 +1,85 @@
+"""A prescribed travelling wave on the lamprey body, free to translate and rotate (self-propelled).
+
+usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU]
+Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
+A(s) = AMP (s/L + 0.03125)/1.03125 (a standard 2D anguilliform envelope), integrated along
+arclength so the midline keeps its length; lateral nodes at +-w(s)/2 along the normal.
+The shape is tethered by stiff targets whose mean position and orientation follow the
+body's own (a least-squares rigid fit), so the tethers apply no net force or torque.
+2D self-propelled swimmers with this kind of wave reach 0.5-0.8 of the wave speed.
+"""
+import sys, time
+import numpy as np
+from scipy.fft import next_fast_len
+from lampreyib.fluid import Grid, FluidSolver
+from lampreyib.ibsolver import IBIntegrator, stiffness_dt_limit
+from lampreyib.structure import Structure
+from lampreyib.body import build_body, LENGTH as L
+
+a = sys.argv
+nx = int(a[1]); T = float(a[2]); Kt = float(a[3]) if len(a) > 3 else 1e5
+amp = float(a[4]) if len(a) > 4 else 0.125; lam = float(a[5]) if len(a) > 5 else 1.0
+mu = float(a[6]) if len(a) > 6 else 0.01
+h = 7.5 * L / nx
+ny = next_fast_len(int(round(3 * L / h)), real=True)
+g = Grid(nx, ny, h)
+b = build_body()
+X0 = b.X0.copy()
+nm = 641
+# arclength and signed offset of each node in the straight body (head at x = min, faces -x)
+xh = X0[:, 0].min(); ym = X0[:nm, 1].mean()
+s_n = X0[:, 0] - xh; off = X0[:, 1] - ym
+sg = np.linspace(0, L, 4001)
+
+def shape(t):
+    A = amp * L * (sg / L + 0.03125) / 1.03125
+    k = 2 * np.pi / (lam * L)
+    dyds = A * k * np.cos(k * sg - 2 * np.pi * t) + amp * L / 1.03125 / L * np.sin(k * sg - 2 * np.pi * t)
+    th = np.arctan(dyds)
+    ds = np.diff(sg)
+    xm = np.concatenate([[0], np.cumsum(0.5 * (np.cos(th[1:]) + np.cos(th[:-1])) * ds)])
+    yc = np.concatenate([[0], np.cumsum(0.5 * (np.sin(th[1:]) + np.sin(th[:-1])) * ds)])
+    xs = np.interp(s_n, sg, xm); ys = np.interp(s_n, sg, yc); ts = np.interp(s_n, sg, th)
+    P = np.stack([xs - off * np.sin(ts), ys + off * np.cos(ts)], axis=1)
+    return P
+
+P0 = shape(0.0)
+P0 += np.array([6 * L, 0.5 * g.Ly]) - P0.mean(0)
+st = Structure(P0.copy()); st.add_targets(np.arange(st.n_nodes), Kt, P0.copy())
+dtc, _ = stiffness_dt_limit(g, st, P0); dt = 0.5 * dtc
+ROT = int(a[7]) if len(a) > 7 else 1   # 1: orientation free (torque-free tethers); 0: fixed
+
+def ff(t, Xh, V):
+    P = shape(t)
+    P = P - P.mean(0)
+    c = Xh.mean(0); Q = Xh - c
+    ang = ROT * np.arctan2((P[:, 0] * Q[:, 1] - P[:, 1] * Q[:, 0]).sum(), (P * Q).sum())
+    R = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    P = P @ R.T + c
+    err.append(np.sqrt(((P - Xh) ** 2).sum(1).mean()))
+    return Kt * (P - Xh)
+
+ibi = IBIntegrator(FluidSolver(g, mu=mu), None, X=P0, force_fn=ff)
+print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu}", flush=True)
+t0 = time.time(); xs = []; ts = []; hd = []; err = []
+while ibi.t < T:
+    ibi.step(dt)
+    if ibi.nstep % 20 == 0:
+        xs.append(ibi.X.mean(0)); ts.append(ibi.t)
+        Q = ibi.X[:641]; hd.append(np.degrees(np.arctan2(-(Q[-1,1]-Q[0,1]), -(Q[-1,0]-Q[0,0]))))
+xs = np.array(xs); ts = np.array(ts)
+for q in np.arange(0, T, 0.5):
+    sel = (ts >= q) & (ts < q + 0.5)
+    if sel.sum() > 2:
+        U = -np.polyfit(ts[sel], xs[sel, 0], 1)[0]; V = np.polyfit(ts[sel], xs[sel, 1], 1)[0]
+        print(f"t {q:.1f}-{q+0.5:.1f}: Ux {U:7.3f} Uy {V:7.3f} cm/s  |U| {np.hypot(U,V)/L:6.3f} L/s  heading {np.mean(np.array(hd)[sel]):7.1f} deg", flush=True)
+print(f"rms tracking error {np.mean(err[len(err)//2:]):.3g} cm (h = {h:.3g})")
+import os
+if os.environ.get("SNAP"):
+    import matplotlib; matplotlib.use("Agg"); import matplotlib.pyplot as plt
+    w = ibi.fluid.vorticity()
+    fig, ax = plt.subplots(figsize=(12, 5))
+    ax.imshow(w, origin="lower", extent=[0, g.Lx, 0, g.Ly], cmap="RdBu_r", vmin=-5, vmax=5)
+    ax.plot(ibi.X[:, 0], ibi.X[:, 1], "k.", ms=0.5)
+    fig.savefig(os.environ["SNAP"], dpi=110); print("vorticity shape", w.shape)
+print(f"wall {time.time()-t0:.0f} s")
