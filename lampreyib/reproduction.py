@@ -1,0 +1,267 @@
+"""What the paper reports, and ours beside it (Hamlet, Fauci & Tytell 2015, §3 and §4).
+
+``PAPER`` lists the numbers and the quantitative claims of the paper's Results and
+Discussion (MODEL.md §6), each with the paper's wording and section. :func:`table` computes
+our value for each from the stored swimmer runs (one folder per code under the data root,
+read with :func:`lampreyib.analysis.analyze`) and returns rows ``{quantity, paper, ours,
+note}``. A quantity whose runs are missing gets ``ours = None`` and a note saying which runs
+are missing: no number is ever filled in by hand.
+
+Groups: "stiff" is the mean over every stored code whose series spring is stiff (``S``) or
+calcium-dependent (``σ``), "soft" the mean over the codes with the soft spring (``0``); single
+codes are named. Ratios are taken between the named codes (or, for "without velocity
+dependence", over every pair of codes that differ only in ``V``).
+
+Amplitude. The paper defines A as the distance between the extreme lateral positions of the
+tail tip (peak to peak), but its A ≈ 0.12 L, U ≈ 0.5 L/s and St = fA/U ≈ 0.5 are consistent
+only if its A is half the peak-to-peak excursion (0.12 L peak to peak would give St ≈ 0.24).
+:func:`lampreyib.analysis.analyze` reports ``A_L`` peak to peak, as defined, and its St uses
+that; the table shows both ``A_L`` and ``A_L/2`` against the paper's A.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .analysis import analyze
+from .codes import ALL, SPRING_SOFT, parse_code
+from .errors import LampreyError
+
+#: the swimmer groups of §3.5
+STIFF, SOFT = "stiff", "soft"
+
+#: The paper's numbers: key, the quantity, the group or codes it concerns, the paper's value
+#: (a number, a (low, high) range, or a code), its wording and its section.
+PAPER = [
+    {"key": "U_stiff", "quantity": "swimming speed U (L/s), stiff and σ springs", "group": STIFF,
+     "metric": "U_Ls", "paper": 0.5, "section": "3.5",
+     "wording": "swimmers generally reached a swimming speed of approximately 0.5 L s−1"},
+    {"key": "A_stiff", "quantity": "tail-beat amplitude A (L), stiff and σ springs: our A_L (peak to peak)",
+     "group": STIFF, "metric": "A_L", "paper": 0.12, "section": "3.5", "amplitude": "pp",
+     "wording": "a tail beat amplitude of about 0.12 L"},
+    {"key": "A2_stiff", "quantity": "tail-beat amplitude A (L), stiff and σ springs: our A_L/2 (half excursion)",
+     "group": STIFF, "metric": "A_L", "paper": 0.12, "section": "3.5", "amplitude": "half",
+     "wording": "a tail beat amplitude of about 0.12 L"},
+    {"key": "Re_stiff", "quantity": "Reynolds number Re, stiff and σ springs", "group": STIFF, "metric": "Re",
+     "paper": 8000, "section": "3.5", "wording": "Re around 8000"},
+    {"key": "St_stiff", "quantity": "Strouhal number St, stiff and σ springs", "group": STIFF, "metric": "St",
+     "paper": 0.5, "section": "3.5", "wording": "a Strouhal number of around 0.5"},
+    {"key": "c_stiff", "quantity": "body wave speed (L/s), stiff and σ springs", "group": STIFF,
+     "metric": "wave_speed_Ls", "paper": 0.75, "section": "3.5",
+     "wording": "Wave speed and wavelength were fairly consistent at 0.75 L/s and 0.8 L"},
+    {"key": "lam_stiff", "quantity": "body wavelength (L), stiff and σ springs", "group": STIFF,
+     "metric": "wavelength_L", "paper": 0.8, "section": "3.5",
+     "wording": "Wave speed and wavelength were fairly consistent at 0.75 L/s and 0.8 L"},
+    {"key": "lag_stiff", "quantity": "neuromechanical phase lag, stiff and σ springs", "group": STIFF,
+     "metric": "phase_lag", "paper": 0.14, "section": "3.5",
+     "wording": "resulting in a neuromechanical phase lag of about 0.14"},
+    {"key": "A_soft", "quantity": "tail-beat amplitude A (L), soft spring: our A_L (peak to peak)", "group": SOFT,
+     "metric": "A_L", "paper": 0.08, "section": "3.5", "amplitude": "pp",
+     "wording": "much lower tail beat amplitudes (0.08 L on average)"},
+    {"key": "A2_soft", "quantity": "tail-beat amplitude A (L), soft spring: our A_L/2 (half excursion)",
+     "group": SOFT, "metric": "A_L", "paper": 0.08, "section": "3.5", "amplitude": "half",
+     "wording": "much lower tail beat amplitudes (0.08 L on average)"},
+    {"key": "U_soft", "quantity": "swimming speed U (L/s), soft spring", "group": SOFT, "metric": "U_Ls",
+     "paper": 0.30, "section": "3.5", "wording": "and swimming speeds (0.30 L/s)"},
+    {"key": "St_soft", "quantity": "Strouhal number St, soft spring", "group": SOFT, "metric": "St",
+     "paper": 0.60, "section": "3.5", "wording": "corresponding to a much higher Strouhal number (0.60)"},
+    {"key": "lam_soft", "quantity": "body wavelength (L), soft spring", "group": SOFT, "metric": "wavelength_L",
+     "paper": 0.67, "section": "3.5", "wording": "Body wavelength in these swimmers was shorter (0.67 L)"},
+    {"key": "lag_soft", "quantity": "neuromechanical phase lag, soft spring", "group": SOFT, "metric": "phase_lag",
+     "paper": 0.281, "section": "3.5", "wording": "leading to a larger neuromechanical phase lag (0.281)"},
+    {"key": "U_000S", "quantity": "swimming speed U (L/s) of 000S", "group": "000S", "metric": "U_Ls",
+     "paper": 0.51, "section": "3.1",
+     "wording": "the swimmer without nonlinearities (000S) swims very slightly faster … (0.51 L s−1 vs 0.50 L s−1)"},
+    {"key": "U_VLWs", "quantity": "swimming speed U (L/s) of VLWσ", "group": "VLWσ", "metric": "U_Ls",
+     "paper": 0.50, "section": "3.1",
+     "wording": "the swimmer without nonlinearities (000S) swims very slightly faster … (0.51 L s−1 vs 0.50 L s−1)"},
+    {"key": "lead_6s", "quantity": "distance 000S is ahead of VLWσ at t = 6 s (L; > 0: ahead)",
+     "kind": "lead", "codes": ("000S", "VLWσ"), "at": 6.0, "paper": "> 0", "section": "3.1",
+     "wording": "The two effects allow the lamprey without nonlinearities to pull ahead of the nonlinear "
+                "model by t = 6.0 s"},
+    {"key": "CoT_max", "quantity": "code with the highest cost of transport", "kind": "argmax", "metric": "CoT",
+     "paper": "000S", "section": "4",
+     "wording": "Cost of transport is highest when none of the nonlinearities are present"},
+    {"key": "CoT_all", "quantity": "CoT(000S) / CoT(VLWσ)", "kind": "ratio", "metric": "CoT",
+     "codes": ("000S", "VLWσ"), "paper": 6.0, "paper_text": "almost 6", "section": "4",
+     "wording": "and can decrease by almost six times when all of the nonlinearities are included (Fig. 10)"},
+    {"key": "CoT_V", "quantity": "CoT without / with velocity dependence (pairs differing only in V)",
+     "kind": "pairs_V", "metric": "CoT", "paper": (2.0, 3.0), "section": "3.5",
+     "wording": "swimmers without velocity dependence tended to use 2–3 times more energy than those with "
+                "velocity dependence (Fig. 10)"},
+    {"key": "CP_max", "quantity": "code with the highest power coefficient C_P", "kind": "argmax", "metric": "CP",
+     "paper": "VL00", "section": "3.4", "wording": "Of all the simulations, VL00 uses the most power relative to drag"},
+    {"key": "CP_WDD", "quantity": "C_P(VL00) / C_P(VLW0)", "kind": "ratio", "metric": "CP",
+     "codes": ("VL00", "VLW0"), "paper": 6.0, "paper_text": "almost 6", "section": "3.4",
+     "wording": "adding WDD (simulation VLW0) reduces the power almost 6 times"},
+    {"key": "CoT_sigma", "quantity": "CoT(…σ) / CoT(…S) (pairs differing only in the spring)",
+     "kind": "pairs_sigma", "metric": "CoT", "paper": 1.0, "paper_text": "≈ 1 (little effect)",
+     "section": "3.1",
+     "wording": "Calcium-dependent changes in stiffness have relatively little effect on the swimming "
+                "kinematics or the energetics"},
+]
+
+
+def _root(root):
+    if root is not None:
+        return str(root)
+    return os.environ.get("LAMPREYIB_DATA", os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                                                         "figures", "data", "paper"))
+
+
+def run_path(code, root=None):
+    return os.path.join(_root(root), parse_code(code).path_name)
+
+
+def available(root=None):
+    """The codes (canonical spelling) with a finished run (run.h5) under the data root."""
+    return [c for c in ALL if os.path.exists(os.path.join(run_path(c, root), "run.h5"))]
+
+
+def analyze_all(root=None, omega=0.2, codes=None):
+    """{code: analyze() dict} for every stored code (or those of ``codes``), and {code: error}
+    for runs that exist but cannot be analysed."""
+    res, err = {}, {}
+    for c in (codes or available(root)):
+        c = parse_code(c).name
+        try:
+            res[c] = analyze(run_path(c, root), omega=omega)
+        except (LampreyError, OSError, KeyError) as exc:
+            err[c] = str(exc)
+    return res, err
+
+
+def _group_codes(group):
+    if group == STIFF:
+        return [c for c in ALL if parse_code(c).spring != SPRING_SOFT]
+    if group == SOFT:
+        return [c for c in ALL if parse_code(c).spring == SPRING_SOFT]
+    return [parse_code(group).name]
+
+
+def _missing(codes, have):
+    miss = [c for c in codes if c not in have]
+    return miss
+
+
+def _lead(c1, c2, at, root):
+    """x-distance (L) by which c1's centre of mass is ahead of c2's at time ``at``, along c1's
+    mean swimming direction (both start straight at the same place)."""
+    from .store import Run
+    out = []
+    for c in (c1, c2):
+        r = Run(run_path(c, root))
+        e = r["energy"]
+        if e["t"][-1] < at - 1e-9:
+            return None, f"the run of {c} ends at t = {e['t'][-1]:.3g} s, before {at:g} s"
+        com = np.column_stack([np.interp(at, e["t"], e["com"][:, k]) for k in range(2)])[0]
+        out.append((com - e["com"][0], r.metadata["length"]))
+    (d1, L), (d2, _) = out
+    n = d1 / max(np.hypot(*d1), 1e-300)
+    return float(np.dot(d1 - d2, n) / L), "distance along 000S's displacement"
+
+
+def _fmt(x):
+    if x is None:
+        return "—"
+    if isinstance(x, str):
+        return x
+    if isinstance(x, tuple):
+        return "–".join(_fmt(v) for v in x)
+    if abs(x) >= 100:
+        return f"{x:.0f}"
+    return f"{x:.3g}"
+
+
+def table(root=None, results=None):
+    """Rows {quantity, paper, paper_text, ours, note, section, wording, key} for every entry of PAPER.
+
+    ``results`` (optional) is a ready {code: analyze() dict}; otherwise every stored run under
+    the data root (``root``, $LAMPREYIB_DATA or figures/data/paper) is analysed.
+    """
+    if results is None:
+        results, errors = analyze_all(root)
+    else:
+        errors = {}
+    have = set(results)
+    mismatch = {c: r["code"] for c, r in results.items() if parse_code(r["code"]).name != c}
+    rows = []
+    for p in PAPER:
+        kind = p.get("kind", "group")
+        ours, note = None, ""
+        if kind == "group":
+            codes = _group_codes(p["group"])
+            got = [c for c in codes if c in have]
+            if not got:
+                note = f"no stored run of {', '.join(codes) if len(codes) < 4 else 'these codes'}"
+            else:
+                vals = np.array([results[c][p["metric"]] for c in got], float)
+                if p.get("amplitude") == "half":
+                    vals = vals / 2
+                ours = float(np.mean(vals))
+                if len(got) > 1:
+                    note = f"mean of {len(got)} of {len(codes)} codes (range {_fmt(vals.min())}–{_fmt(vals.max())})"
+                if p.get("amplitude"):
+                    note += ("; " if note else "") + (
+                        "paper defines A peak to peak, but its A, U and St agree only if A is half the "
+                        "peak-to-peak excursion; our A_L is peak to peak (and our St uses it)")
+        elif kind == "ratio":
+            a, b = p["codes"]
+            miss = _missing([a, b], have)
+            if miss:
+                note = f"no stored run of {', '.join(miss)}"
+            else:
+                ours = float(results[a][p["metric"]] / results[b][p["metric"]])
+                note = f"{p['metric']}({a}) = {_fmt(results[a][p['metric']])}, {p['metric']}({b}) = {_fmt(results[b][p['metric']])}"
+        elif kind in ("pairs_V", "pairs_sigma"):
+            pairs = []
+            for c in ALL:
+                if kind == "pairs_V" and c[0] == "0":
+                    pairs.append((c, "V" + c[1:]))
+                if kind == "pairs_sigma" and c[3] == "σ":
+                    pairs.append((c, c[:3] + "S"))
+            got = [(a, b) for a, b in pairs if a in have and b in have]
+            if not got:
+                note = f"no pair of stored runs ({len(pairs)} possible)"
+            else:
+                r = np.array([results[a][p["metric"]] / results[b][p["metric"]] for a, b in got])
+                ours = float(np.median(r))
+                note = f"median of {len(got)} of {len(pairs)} pairs (range {_fmt(r.min())}–{_fmt(r.max())})"
+        elif kind == "argmax":
+            if not have:
+                note = "no stored runs"
+            else:
+                ours = max(have, key=lambda c: results[c][p["metric"]])
+                note = (f"{p['metric']} = {_fmt(results[ours][p['metric']])}; "
+                        f"{len(have)} of {len(ALL)} codes stored")
+                if len(have) < len(ALL):
+                    note += " (the maximum of those present only)"
+        elif kind == "lead":
+            a, b = p["codes"]
+            miss = _missing([a, b], have)
+            if miss:
+                note = f"no stored run of {', '.join(miss)}"
+            else:
+                ours, note = _lead(a, b, p["at"], root)
+        involved = (_group_codes(p["group"]) if kind == "group" else list(p.get("codes", ()))) \
+            if kind in ("group", "ratio", "lead") else sorted(have)
+        bad = [f"{c} (config says {mismatch[c]})" for c in involved if c in mismatch]
+        if bad:
+            note += ("; " if note else "") + "run folder and configured code differ: " + ", ".join(bad)
+        errs = [f"{c}: {errors[c]}" for c in involved if c in errors]
+        if errs:
+            note += ("; " if note else "") + "could not analyse " + "; ".join(errs)
+        rows.append({"key": p["key"], "quantity": p["quantity"], "paper": p["paper"],
+                     "paper_text": p.get("paper_text", _fmt(p["paper"])), "ours": ours, "note": note,
+                     "section": p["section"], "wording": p["wording"]})
+    return rows
+
+
+def markdown(rows):
+    """The rows as a markdown table (quantity, paper, ours, §, note)."""
+    out = "| quantity | paper | ours | § | note |\n|---|---|---|---|---|\n"
+    for r in rows:
+        out += f"| {r['quantity']} | {r['paper_text']} | {_fmt(r['ours'])} | {r['section']} | {r['note']} |\n"
+    return out
+

@@ -1,0 +1,79 @@
+"""The reproduction table: every claim of PAPER has a row, ours is computed from the stored
+runs (finite where they exist, None where they are missing), ratios come from the data."""
+import math
+import os
+
+import numpy as np
+import pytest
+
+from lampreyib import reproduction as R
+from lampreyib.analysis import analyze
+
+ROOT = os.environ.get("LAMPREYIB_DATA", os.path.join(os.path.dirname(__file__), "..", "figures", "data", "paper"))
+
+
+def _have():
+    return R.available(ROOT) if os.path.isdir(ROOT) else []
+
+
+needs_runs = pytest.mark.skipif(not _have(), reason=f"no stored swimmer runs under {ROOT} "
+                                                    "(set LAMPREYIB_DATA to a folder of runs, e.g. /tmp/dev/sample)")
+
+
+def test_paper_entries_are_complete():
+    keys = [p["key"] for p in R.PAPER]
+    assert len(keys) == len(set(keys))
+    for p in R.PAPER:
+        assert p["wording"] and p["section"] and p["quantity"]
+        assert p["paper"] is not None
+
+
+def test_empty_root_gives_no_numbers(tmp_path):
+    rows = R.table(root=str(tmp_path))
+    assert len(rows) == len(R.PAPER)
+    for r in rows:
+        assert r["ours"] is None, r
+        assert r["note"], r
+
+
+@needs_runs
+def test_rows_from_the_stored_runs():
+    have = set(_have())
+    results = {c: analyze(R.run_path(c, ROOT)) for c in have}
+    rows = {r["key"]: r for r in R.table(root=ROOT, results=results)}
+    assert set(rows) == {p["key"] for p in R.PAPER}
+    stiff = [c for c in have if not c.endswith("0")]
+    if stiff:
+        u = rows["U_stiff"]["ours"]
+        assert math.isfinite(u)
+        assert u == pytest.approx(np.mean([results[c]["U_Ls"] for c in stiff]), rel=1e-12)
+        # the half-excursion row is exactly half the peak-to-peak one
+        assert rows["A2_stiff"]["ours"] == pytest.approx(rows["A_stiff"]["ours"] / 2, rel=1e-12)
+    else:
+        assert rows["U_stiff"]["ours"] is None
+    for key in ("U_000S", "U_VLWs"):
+        code = "000S" if key == "U_000S" else "VLWσ"
+        if code in have:
+            assert math.isfinite(rows[key]["ours"])
+        else:
+            assert rows[key]["ours"] is None and "no stored run" in rows[key]["note"]
+    # the ratio, recomputed independently from the stored energy totals
+    if {"000S", "VLWσ"} <= have:
+        def cot(code):
+            from lampreyib.store import Run
+            run = Run(R.run_path(code, ROOT))
+            e = run["energy"]
+            a = analyze(R.run_path(code, ROOT))
+            t0, t1 = a["window_s"]
+            i0, i1 = np.argmin(abs(e["t"] - t0)), np.argmin(abs(e["t"] - t1))
+            wp = np.sum(e["W_pos"][i1] - e["W_pos"][i0])
+            wn = np.sum(e["W_neg"][i1] - e["W_neg"][i0])
+            P = (wp + 0.2 * abs(wn)) / (e["t"][i1] - e["t"][i0])
+            U = a["U_Ls"] * run.metadata["length"]
+            return P / (U * run.metadata["mass"])
+        assert rows["CoT_all"]["ours"] == pytest.approx(cot("000S") / cot("VLWσ"), rel=1e-9)
+    else:
+        assert rows["CoT_all"]["ours"] is None
+    assert rows["CoT_max"]["ours"] in have
+    md = R.markdown(list(rows.values()))
+    assert md.count("\n") == len(R.PAPER) + 2
