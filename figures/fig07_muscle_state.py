@@ -167,7 +167,7 @@ def make_figure(codes=("000S", "VLWσ"), t0=7.0, t1=9.0, root=None, colors=COLOR
     where = (f"left side, mean of segments at s/L = {0.5 - MID_FRACTION / 2:.2f}–{0.5 + MID_FRACTION / 2:.2f} "
              f"({series[0]['n']} and {series[1]['n']} stored segments); thick: stimulated")
     names = [{"k": "black", "tab:red": "red"}.get(c, c) for c in colors]
-    head = f"{title}: {labels[0]} ({names[0]}) vs {labels[1]} ({names[1]}), t = {a:g}–{b:g} s; {where}"
+    head = f"{title}: {labels[0]} ({names[0]}) vs {labels[1]} ({names[1]}), t = {a:g}–{b:g} s\n{where}"
     if note:
         head += "\n" + note
     fig.suptitle(head, fontsize=10)
