@@ -4,3 +4,4 @@ chapters:
   - file: muscle
   - file: validation
   - file: body
+  - file: energetics
