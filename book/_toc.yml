@@ -5,3 +5,4 @@ chapters:
   - file: validation
   - file: body
   - file: energetics
+  - file: results
