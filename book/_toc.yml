@@ -6,3 +6,4 @@ chapters:
   - file: body
   - file: energetics
   - file: results
+  - file: beyond
