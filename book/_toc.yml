@@ -7,3 +7,4 @@ chapters:
   - file: energetics
   - file: results
   - file: beyond
+  - file: discussion
