@@ -1,0 +1,152 @@
+"""Figure data: the numbers Figs. 7–11 and Movies S1–S3 draw, read from the stored runs of the
+data root (figures/_common.data_root(): $LAMPREYIB_DATA or figures/data/paper).
+
+Only what the model guarantees is asserted (finiteness, Pc = λ·α·Caf, the bounds of the
+factors and of Caf, the movie's duration), not the paper's results. A test whose runs are not
+under the data root is skipped with the missing codes named. Well under a minute.
+"""
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+FIGURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "figures")
+if FIGURES not in sys.path:
+    sys.path.insert(0, FIGURES)
+
+import _common  # noqa: E402
+import fig07_muscle_state as f7  # noqa: E402
+import fig09_peak_force as f9  # noqa: E402
+import fig10_cot_heatmap as f10  # noqa: E402
+from lampreyib.codes import ALL, parse_code  # noqa: E402
+from lampreyib.errors import LampreyError  # noqa: E402
+from lampreyib.muscle import MuscleParams  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings("ignore:.*stored under.*:UserWarning")
+
+
+def present(codes):
+    return [parse_code(c).name for c in codes
+            if os.path.exists(os.path.join(_common.run_dir(c), "run.h5"))]
+
+
+def need(codes, all_of=True):
+    """The codes present under the data root; skip naming the missing ones (all of them
+    needed, or at least one)."""
+    have = present(codes)
+    miss = [parse_code(c).name for c in codes if parse_code(c).name not in have]
+    if (all_of and miss) or not have:
+        pytest.skip(f"no run under {_common.data_root()} for: {', '.join(miss)}")
+    return have
+
+
+def params(run):
+    return MuscleParams(**run.config.get("muscle", {}))
+
+
+def test_cot_table_has_24_finite_positive_entries():
+    need(ALL)
+    table = f10.cot_table()
+    assert sorted(table) == sorted(ALL)
+    for c, row in table.items():
+        for k in ("CoT", "CP", "U_Ls", "A_L"):
+            assert math.isfinite(row[k]) and row[k] > 0, (c, k, row[k])
+    assert f10.cot_table() is not table and f10.cot_table()[ALL[0]] is table[ALL[0]]  # cached per file
+
+
+def test_cot_table_matches_what_is_present():
+    have = need(ALL, all_of=False)
+    table = f10.cot_table()
+    assert sorted(table) == sorted(have)
+    assert sorted(f10.missing_codes()) == sorted(set(ALL) - set(have))
+    for row in table.values():
+        assert math.isfinite(row["CoT"]) and row["CoT"] > 0
+        assert math.isfinite(row["CP"]) and row["CP"] > 0
+
+
+@pytest.mark.parametrize("code", ["000S", "VLWσ"])
+def test_muscle_state_within_the_model_bounds(code):
+    need([code])
+    run = f7.load(code)
+    p = params(run)
+    m = run["muscle"]
+    Caf, lam, alpha, Pc = (np.asarray(m[k], float) for k in ("Caf", "lam", "alpha", "Pc"))
+    for a in (Caf, lam, alpha, Pc):
+        assert np.all(np.isfinite(a))
+    assert Caf.min() >= -1e-6 and Caf.max() <= p.C + 1e-6
+    assert lam.min() >= p.lambda_min - 1e-6 and lam.max() <= p.lambda_max + 1e-6
+    assert alpha.min() >= p.alpha_min - 1e-6 and alpha.max() <= p.alpha_max + 1e-6
+    np.testing.assert_allclose(Pc, lam * alpha * Caf, atol=1e-5)      # Eq. 8, Pc = λ α Caf
+    sw = parse_code(run.config["code"])                                # the switches the run had
+    if not sw.L:
+        np.testing.assert_allclose(lam[1:], 1.0, atol=1e-6)
+    if not sw.V:
+        np.testing.assert_allclose(alpha[1:], 1.0, atol=1e-6)
+
+
+def test_peak_normalized_force_is_bounded():
+    have = need(f9.SWIMMERS, all_of=False)
+    for c in have:
+        run = f7.load(c)
+        p = params(run)
+        out = f9.peak_force(run)
+        assert out["mean"].shape == (f9.N_REGIONS,) and np.all(out["n"] > 0)
+        assert np.all(np.isfinite(out["mean"])) and np.all(np.isfinite(out["peak"]))
+        assert out["peak"].min() >= 0
+        assert out["peak"].max() <= p.lambda_max * p.alpha_max * (1 + 1e-3)   # Caf ≤ 1 (Eq. 10)
+        assert np.all(np.diff(out["edges"]) > 0) and out["edges"][-1] == pytest.approx(1.0)
+        L = run.metadata["length"]
+        force = np.asarray(run["muscle"]["force"], float)
+        taper = np.asarray(run["static"]["taper"], float)
+        Fmax = run.config["activation"]["Fmax"]
+        scale = force[1:].max() / Fmax
+        np.testing.assert_allclose(force[1:] / (Fmax * taper), run["muscle"]["Pc"][1:], atol=1e-2 * max(1, scale))
+        assert out["s"].min() * L >= run.config.get("body", {}).get("head_passive", 0.12) * L - 1e-9
+
+
+def test_fig07_midbody_series_and_window():
+    need(["000S", "VLWσ"])
+    runs = [f7.load(c) for c in ("000S", "VLWσ")]
+    a, b, note = f7.common_window(runs, 7.0, 9.0)
+    tm = [np.asarray(r["muscle"]["t"]) for r in runs]
+    covered = all(t[0] <= 7.0 + 1e-6 and t[-1] >= 9.0 - 1e-6 for t in tm)
+    if covered:
+        assert (a, b) == (7.0, 9.0) and note == ""
+    else:                                                              # the last 2 s all runs share
+        assert "not in the muscle output" in note
+        assert b == pytest.approx(min(t[-1] for t in tm)) and 0 < b - a <= 2.0 + 1e-9
+    for r in runs:
+        s = f7.midbody_series(r, a, b)
+        assert s["n"] > 0 and s["n_opp"] > 0
+        assert s["t"][0] >= a - 1e-9 and s["t"][-1] <= b + 1e-9
+        for k in ("lc", "lam", "vc", "alpha", "m", "Caf", "Pc", "Pc_opp"):
+            assert np.all(np.isfinite(s[k])), k
+        assert s["active"].any() and not s["active"].all()
+        assert np.all(s["m"] >= 1 - 1e-6)                              # m starts at 1 and only grows above it
+    with pytest.raises(LampreyError, match="no muscle samples"):
+        f7.midbody_series(runs[0], -5.0, -4.0)
+
+
+def test_missing_code_is_a_clear_error(tmp_path):
+    with pytest.raises(LampreyError, match="no finished run of VL00"):
+        f7.load("VL00", root=str(tmp_path))
+    assert f10.cot_table(root=str(tmp_path)) == {}
+    assert sorted(f10.missing_codes(root=str(tmp_path))) == sorted(ALL)
+
+
+def test_movie_duration_matches_the_vorticity_span(tmp_path):
+    import movies
+    code = need(["000S", "VLWσ"], all_of=False)[0]
+    run = f7.load(code)
+    if "vorticity" not in run:
+        pytest.skip(f"the run of {code} under {_common.data_root()} holds no vorticity frames")
+    t = np.asarray(run["vorticity"]["t"])
+    path = movies.make_movie(str(tmp_path / "m.webm"), (code,), size=(320, 136), progress=False, max_mb=None)
+    info = movies.check_video(path)
+    assert info["frames"] == t.size and info["fps"] == pytest.approx(movies.FPS)
+    span = t[-1] - t[0]
+    assert info["frames"] / info["fps"] == pytest.approx(span, rel=0.05)
+    with pytest.raises(LampreyError, match="empty or missing"):
+        movies.check_video(str(tmp_path / "none.webm"))
