@@ -96,7 +96,7 @@ def common_times(runs, n=4, times=None):
     ts = [np.asarray(vorticity_group(r)["t"]) for r in runs]
     lo, hi = max(t[0] for t in ts), min(t[-1] for t in ts)
     if hi <= lo:
-        raise LampreyError(f"the vorticity frames of the runs share no time span")
+        raise LampreyError("the vorticity frames of the runs share no time span")
     t0 = ts[0]
     want = np.linspace(lo + 0.25 * (hi - lo), hi, n) if times is None else np.asarray(times, float)
     out = []

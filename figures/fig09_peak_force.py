@@ -79,11 +79,9 @@ def make_figure(codes=SWIMMERS, root=None, n_regions=N_REGIONS):
     if not have:
         raise LampreyError(f"none of {', '.join(codes)} has a stored run under {root or _common.data_root()}")
     fig, ax = plt.subplots(figsize=(7.5, 4.8), constrained_layout=True)
-    width = None
     cyc = set()
     for i, (c, run) in enumerate(have):
         p = peak_force(run, n_regions)
-        width = width or (p["edges"][1] - p["edges"][0])
         x = p["centres"] + (i - (len(have) - 1) / 2) * 0.012
         ls = ":" if c == "000S" else "-"
         ax.errorbar(x, p["mean"], yerr=p["std"], color=COLORS.get(c, None), ls=ls, marker="o", ms=5, capsize=2,
