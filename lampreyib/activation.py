@@ -183,6 +183,10 @@ class MuscleDrive:
         self.n_active = self.active_index.size
         self._links_a = np.ascontiguousarray(self.links[self.active_index])
         self._L0_a = np.ascontiguousarray(self.L0[self.active_index])
+        self._ia = np.ascontiguousarray(st.link_a[self._links_a])   # end nodes of the active muscle links
+        self._ib = np.ascontiguousarray(st.link_b[self._links_a])
+        self._Lbuf = np.empty(self._links_a.size)
+        self._Rbuf = np.empty(self._links_a.size)
         self._s_a = self.s[self.active_index]
         self._side_a = self.side[self.active_index]
         self._scale = self.Fmax * self.taper[self.active_index]
@@ -205,9 +209,18 @@ class MuscleDrive:
 
     def inputs(self, X, V):
         """(L/L0, (dL/dt)/L0) of the active muscles, C-contiguous float64 (MuscleBank inputs)."""
-        st = self.body.structure
-        L = st.link_lengths(X)[self._links_a]
-        R = st.link_rates(X, V)[self._links_a]
+        from .structure import _links
+
+        if _links is None:
+            st = self.body.structure
+            L = st.link_lengths(X)[self._links_a]
+            R = st.link_rates(X, V)[self._links_a]
+        else:   # the same kernels on the active muscle links only (the same numbers, 1/8 of the work)
+            X = np.ascontiguousarray(X, dtype=np.float64)
+            V = np.ascontiguousarray(V, dtype=np.float64)
+            L, R = self._Lbuf, self._Rbuf
+            _links.link_lengths(X, self._ia, self._ib, L)
+            _links.link_rates(X, V, self._ia, self._ib, R)
         return np.ascontiguousarray(L / self._L0_a), np.ascontiguousarray(R / self._L0_a)
 
     def link_tension(self, Pc, out=None):

@@ -1,4 +1,4 @@
-"""`lampreyib bench muscle|fluid`: measured timings and ratios (never asserted in tests)."""
+"""`lampreyib bench muscle|fluid|swimmer`: measured timings and ratios (never asserted in tests)."""
 import json
 import platform
 import time
@@ -7,7 +7,9 @@ import numpy as np
 
 
 def add_arguments(p):
-    p.add_argument("target", choices=["muscle", "fluid"], help="what to benchmark")
+    p.add_argument("target", choices=["muscle", "fluid", "swimmer"], help="what to benchmark")
+    p.add_argument("--profile", choices=["quick", "paper"], default="paper", help="(swimmer) the profile (default paper)")
+    p.add_argument("--steps", type=int, default=400, help="(swimmer) steps timed (default 400)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--fit", action="store_true", help="(muscle) also time one full least-squares fit")
     p.add_argument("--repeat", type=int, default=5, help="repeats; the best is reported (default 5)")
@@ -77,6 +79,10 @@ def bench_muscle(repeat=5, with_fit=False):
 def main(args):
     if args.target == "muscle":
         res = bench_muscle(args.repeat, args.fit)
+    elif args.target == "swimmer":
+        from . import bench_swimmer
+
+        res = bench_swimmer.run(args.profile, steps=args.steps)
     else:
         from . import bench_fluid
 
@@ -84,7 +90,8 @@ def main(args):
     if args.out:
         from .validate import provenance
 
-        rec = dict(res, provenance=provenance(), command=f"lampreyib bench {args.target} --json")
+        rec = dict(res, provenance=provenance(), command=f"lampreyib bench {args.target} --json"
+                   + (f" --profile {args.profile} --steps {args.steps}" if args.target == "swimmer" else ""))
         with open(args.out, "w") as fh:
             json.dump(rec, fh, indent=1)
     if args.json:

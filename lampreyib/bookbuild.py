@@ -1,9 +1,13 @@
 """`lampreyib book`: build the Jupyter Book (1.x, offline) from the source tree.
 
 The pages execute their code cells at build time; figures read stored run data (or, for
-the single muscle segment, compute it in well under a second). ``--quick`` sets the
-environment variable LAMPREYIB_PROFILE=quick for pages that distinguish profiles (none does
-yet: the swimmer chapters that will are still to come).
+the single muscle segment, compute it in well under a second).
+
+Default: the swimmer figures read the committed paper-profile results in figures/data/paper.
+``--quick``: all 24 codes are first run on the quick profile (``lampreyib sweep --profile
+quick`` into runs/quick, finished cases skipped; the two swimmers of the movies for 10 s), compacted into runs/quick_data like the
+committed results, and the pages read those (environment variable LAMPREYIB_DATA); so every
+figure is regenerated from runs computed on the spot.
 Warnings are errors, so a broken cell or a missing figure fails the build.
 """
 import os
@@ -17,8 +21,9 @@ from .errors import LampreyError
 
 def add_arguments(p):
     p.add_argument("--quick", action="store_true",
-                   help="set LAMPREYIB_PROFILE=quick for the pages (no page runs swimmers yet, so today "
-                        "both modes build the same book)")
+                   help="first run all 24 codes on the quick profile and build the figures from those runs "
+                        "(default: from the committed paper-profile results)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes of the quick sweep (default: the cores)")
     p.add_argument("--out", default=None, help="output folder (default book/_build)")
 
 
@@ -76,6 +81,30 @@ def root_favicon(book: Path) -> Path:
     return out
 
 
+
+
+def quick_data(root: Path, workers=None) -> Path:
+    """Run the 24 codes on the quick profile under root/runs/quick (finished ones skipped) and
+    compact each into root/runs/quick_data/CODE; returns that folder."""
+    from . import store
+    from .codes import ALL, parse_code
+    from .run_cli import COMPACT_PAPER, MOVIE_CODES
+    from .sweep import sweep
+
+    runs = root / "runs" / "quick"
+    data = root / "runs" / "quick_data"
+    # the two swimmers of the movies run 10 s (the movies show 10 s), the others the profile's 3 s
+    sweep(MOVIE_CODES, "quick", runs, workers=workers, t_end=10.0)
+    sweep([c for c in ALL if c not in MOVIE_CODES], "quick", runs, workers=workers)
+    for c in ALL:
+        name = parse_code(c).path_name
+        src, dst = runs / name, data / name / store.RUN_FILE
+        if not dst.exists() or dst.stat().st_mtime < (src / store.RUN_FILE).stat().st_mtime:
+            # the whole (short) run's muscle state: the quick profile ends before 6 s
+            store.compact(src, data / name, vorticity=c in MOVIE_CODES, **dict(COMPACT_PAPER, muscle_window=None))
+    return data
+
+
 def main(args):
     book = book_dir()
     vendor_mathjax(book)
@@ -87,6 +116,8 @@ def main(args):
         cmd += ["--path-output", args.out]
     env = dict(os.environ)
     env["LAMPREYIB_PROFILE"] = "quick" if args.quick else env.get("LAMPREYIB_PROFILE", "default")
+    if args.quick:
+        env["LAMPREYIB_DATA"] = str(quick_data(book.parent, getattr(args, "workers", None)).resolve())
     env.pop("MPLBACKEND", None)  # the kernels use the inline backend, so figures reach the pages
     print("+", " ".join(cmd), flush=True)
     rc = subprocess.call(cmd, env=env)

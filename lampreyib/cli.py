@@ -17,6 +17,7 @@ _COMMANDS = [
     ("run", "lampreyib.run_cli", "run a swimmer: lampreyib run CODE --profile quick|paper --out DIR"),
     ("config", "lampreyib.run_cli", "print the default configuration of a profile (JSON), to edit and pass to run"),
     ("analyze", "lampreyib.run_cli", "kinematics and energetics of a finished run"),
+    ("compact", "lampreyib.run_cli", "write the compact form of finished runs (what the figures and analysis need)"),
     ("sweep", "lampreyib.sweep", "run many swimmer codes as independent jobs (local processes or Dask)"),
     ("muscle", "lampreyib.muscle_cli", "the single-segment muscle model: Fig. 4, the fit, energetics"),
     ("validate", "lampreyib.validate", "validation cases of the fluid/IB solver (Taylor-Green, membrane, cylinder)"),

@@ -77,3 +77,41 @@ def main_analyze(args):
         for k, v in res.items():
             print(f"{k:>14}: {v:.4g}" if isinstance(v, float) else f"{k:>14}: {v}")
     return 0
+
+
+# -- lampreyib compact ----------------------------------------------------------------------
+#: what the committed paper-profile results keep (figures/data/paper): the midline every 4th
+#: node at 50 Hz, every 4th muscle at 50 Hz over the steady cycles 6–10 s, vorticity for the
+#: two swimmers of the movies
+COMPACT_PAPER = dict(midline_every=4, muscle_every=4, muscle_stride=2, muscle_window=(6.0, 10.0))
+MOVIE_CODES = ("000S", "VLWσ")
+
+
+def add_arguments_compact(p):
+    p.add_argument("runs", help="root folder of finished runs (one sub-folder per code, as `lampreyib sweep` writes)")
+    p.add_argument("out", help="root folder of the compact results (e.g. figures/data/paper)")
+    p.add_argument("--codes", nargs="+", default=None, help="codes to compact (default: every finished run)")
+    p.add_argument("--full-muscle", action="store_true", help="keep the muscle state over the whole run")
+
+
+def main_compact(args):
+    from pathlib import Path
+
+    from . import store
+    from .codes import ALL, parse_code
+
+    root = Path(args.runs)
+    if not root.is_dir():
+        raise LampreyError(f"{root} is not a folder of runs")
+    codes = [parse_code(c).name for c in args.codes] if args.codes else \
+        [c for c in ALL if (root / parse_code(c).path_name / store.RUN_FILE).exists()]
+    if not codes:
+        raise LampreyError(f"no finished runs under {root}")
+    kw = dict(COMPACT_PAPER)
+    if args.full_muscle:
+        kw["muscle_window"] = None
+    for c in codes:
+        name = parse_code(c).path_name
+        p = store.compact(root / name, Path(args.out) / name, vorticity=c in MOVIE_CODES, **kw)
+        print(f"{c}: {p} ({p.stat().st_size / 1e6:.2f} MB)")
+    return 0

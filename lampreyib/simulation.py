@@ -29,6 +29,7 @@ from . import store
 from .errors import LampreyError
 
 FINAL_STATE_FILE = "final_state.npz"
+STARTED_FILE = "started.json"  #: the source commit a run started from
 
 
 def _checksum(d):
@@ -181,6 +182,13 @@ class Runner:
             def w(tmp):
                 Path(tmp).write_text(json.dumps(self.config, indent=1, sort_keys=True))
             store.atomic_write(cfg_path, w)
+            # the source the run starts from (provenance names it, not the tree at the end)
+            commit, dirty = store.git_commit(paths=["lampreyib", "ext", "setup.py"])
+
+            def ws(tmp):
+                Path(tmp).write_text(json.dumps({"git_commit": commit, "git_dirty": dirty,
+                                                 "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}))
+            store.atomic_write(self.out / STARTED_FILE, ws)
             self._sample()  # the initial frame
             self._checkpoint(0.0)
         bar = self._bar()
@@ -217,6 +225,13 @@ class Runner:
     def _finish(self, wall):
         groups = store.concatenate(store.chunk_files(self.out))
         prov = store.provenance(self.config, wall, {"sim_time_s": self.model.t, "steps": self.model.nstep})
+        started = self.out / STARTED_FILE
+        if started.exists():   # the commit the run started from; the one at the end if it differs
+            st = json.loads(started.read_text())
+            if st.get("git_commit") != prov["git_commit"] or st.get("git_dirty") != prov["git_dirty"]:
+                prov["git_commit_at_end"], prov["git_dirty_at_end"] = prov["git_commit"], prov["git_dirty"]
+            prov["git_commit"], prov["git_dirty"] = st.get("git_commit"), st.get("git_dirty")
+            prov["started"] = st.get("started")
         attrs = {"config": self.config, "provenance": prov}
         if hasattr(self.model, "static_arrays"):   # time-independent arrays (e.g. the body's indices)
             groups["static"] = self.model.static_arrays()

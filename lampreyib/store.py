@@ -98,7 +98,8 @@ def machine():
 
 
 def provenance(config, wall_s, extra=None):
-    commit, dirty = git_commit()
+    # dirty: uncommitted changes to the code that runs (the package, the kernels, the build)
+    commit, dirty = git_commit(paths=["lampreyib", "ext", "setup.py"])
     from . import __version__
 
     p = {"lampreyib": __version__, "git_commit": commit, "git_dirty": dirty, "config_hash": config_hash(config),

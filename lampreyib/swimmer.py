@@ -84,8 +84,11 @@ class Swimmer:
                 idx = np.flatnonzero(self.side == sd)
                 ds_ = self.s_muscle[idx][:, None] - self.s_muscle[idx][None, :]
                 w = np.exp(-0.5 * (ds_ / sig) ** 2)
+                w[np.abs(ds_) > 5 * sig] = 0.0   # the Gaussian beyond 5σ (< 4e-6): a banded matrix
                 S[np.ix_(idx, idx)] = w / w.sum(axis=1, keepdims=True)
-            self._smooth = S
+            from scipy.sparse import csr_matrix
+
+            self._smooth = csr_matrix(S)
         self._cK = self.beta * b.structure.link_K
         if 0 < self.tau_v < self.dt:
             raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
