@@ -16,7 +16,9 @@ def analysis_window(t_end, period=1.0, skip_cycles=6):
     """[t0, t1]: after ``skip_cycles`` tail beats (the paper: 6), or from the middle of shorter
     runs, to the last whole cycle."""
     t1 = math.floor(t_end / period + 1e-9) * period
-    t0 = min(skip_cycles * period, math.floor(0.5 * t1 / period) * period)
+    t0 = skip_cycles * period
+    if t1 - t0 < period - 1e-9:   # too short for the paper's start-up: its second half
+        t0 = math.floor(0.5 * t1 / period) * period
     if t1 - t0 < period - 1e-9:
         raise LampreyError(f"run too short to analyse: need at least one whole cycle after the start-up "
                            f"(t_end = {t_end:g} s, period {period:g} s)")

@@ -122,3 +122,15 @@ def test_bad_input():
     with pytest.raises(LampreyError, match="positive"):
         en.cost_of_transport(t, np.ones((t.size, 1)), np.ones((t.size, 1)), U=0, body_mass=1,
                              perimeter=1, t0=0, t1=1)
+
+
+def test_analysis_window_after_six_beats():
+    """The paper measures after 6 tail beats: a 10-s run is analysed over 6–10 s; runs too short
+    for that use their second half (whole cycles)."""
+    from lampreyib.analysis import analysis_window
+    assert analysis_window(10.0) == (6.0, 10.0)
+    assert analysis_window(7.0) == (6.0, 7.0)
+    assert analysis_window(3.0) == (1.0, 3.0)
+    assert analysis_window(6.5) == (3.0, 6.0)
+    with pytest.raises(LampreyError):
+        analysis_window(0.9)
