@@ -24,15 +24,16 @@ Muscle force (MODEL.md §2)
     link_tension=T)``); taper_i = w_i/w_max; Pc_i from :class:`lampreyib.muscle.MuscleBank`,
     which takes the segment length and rate in units of the rest length L0 (the link length of
     the straight body): L/L0 and (dL/dt)/L0 [1/s].
-    Default Fmax = 2·P0·w_max/6 = P0·w_max/3 ≈ 2.0e5 dyn/cm. P0·w_max/6 is the isometric stress
-    P0 = 60.86 mN/mm² acting on the lateral fibre of a three-fibre beam with the body's second
-    moment (each lateral fibre has a cross-section w/6 at ±w/2: 2·(w/6)·(w/2)² = w³/12). The
-    factor 2 is the calibration: on the paper grid `VLWσ` then reaches a tail-beat excursion of
-    about 0.22–0.24 L peak to peak, the paper's "amplitude of about 0.12 L" read as half the
-    peak-to-peak excursion, the reading under which its Strouhal number fA/U ≈ 0.5 at
-    U ≈ 0.5 L/s holds (with the full excursion, 0.12 L would give St ≈ 0.24). At P0·w_max/6
-    the excursion was 0.128 L peak to peak and the swimmer barely moved (book, "Body, fluid
-    and coupling").
+    Default Fmax = 1.5·P0·w_max/6 = P0·w_max/4 ≈ 1.5e5 dyn/cm. P0·w_max/6 is the isometric
+    stress P0 = 60.86 mN/mm² acting on the lateral fibre of a three-fibre beam with the body's
+    second moment (each lateral fibre has a cross-section w/6 at ±w/2: 2·(w/6)·(w/2)² = w³/12).
+    The factor 1.5 is the calibration (book, "Body, fluid and coupling"): the paper's tail-beat
+    "amplitude of about 0.12 L" is read as half the peak-to-peak excursion (the reading under
+    which its St = fA/U ≈ 0.5 at U ≈ 0.5 L/s holds), i.e. about 0.24 L peak to peak. At
+    P0·w_max/6 the paper-profile `VLWσ` swept its tail over 0.128 L and barely moved; at
+    P0·w_max/3 it reached 0.22–0.26 L at first but `000S`, without the length dependence that
+    limits force at short lengths, compressed a lateral link to half its rest length within
+    2.2 s. P0·w_max/4 gives 0.15–0.24 L for both.
 """
 from __future__ import annotations
 
@@ -143,9 +144,9 @@ def stimulus(t, s_muscle, side, wave: ActivationWave | None = None):
 
 
 def default_fmax(body):
-    """2·P0·w_max/6 [dyn/cm] (module docstring): twice the isometric force of a lateral fibre of
-    the widest section, calibrated to the paper's tail-beat amplitude."""
-    return 2.0 * P0_CGS * body.w_max / 6.0
+    """1.5·P0·w_max/6 [dyn/cm] (module docstring): 1.5 times the isometric force of a lateral
+    fibre of the widest section, calibrated to the paper's tail-beat amplitude."""
+    return 1.5 * P0_CGS * body.w_max / 6.0
 
 
 class MuscleDrive:
