@@ -49,10 +49,13 @@ def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, conf
     if state == "done":
         return {"code": code, "status": "skipped (finished)", "dir": str(d), "wall_s": 0.0}
     t0 = time.perf_counter()
-    sw = Swimmer(cfg)
-    steps_ck = max(1, int(round(cfg.output.checkpoint_s / sw.dt)))
-    r = Runner(sw, cfg.to_dict(), d, cfg.t_end, steps_ck, resume=(state == "interrupted"), progress=progress)
-    prov = r.run()
+    try:
+        sw = Swimmer(cfg)
+        steps_ck = max(1, int(round(cfg.output.checkpoint_s / sw.dt)))
+        r = Runner(sw, cfg.to_dict(), d, cfg.t_end, steps_ck, resume=(state == "interrupted"), progress=progress)
+        prov = r.run()
+    except LampreyError as exc:   # e.g. a blow-up: this case failed, the others go on
+        return {"code": code, "status": f"failed: {exc}", "dir": str(d), "wall_s": time.perf_counter() - t0}
     return {"code": code, "status": "resumed and finished" if state == "interrupted" else "finished",
             "dir": str(d), "wall_s": time.perf_counter() - t0, "sim_time_s": prov["sim_time_s"]}
 
@@ -108,6 +111,10 @@ def sweep(codes=None, profile_name="quick", out_root="runs/sweep", workers=None,
         if bar is not None:
             bar.close()
     order = {c: i for i, c in enumerate(codes)}
+    failed = [r for r in results if r["status"].startswith("failed")]
+    if failed:
+        print(f"sweep: {len(failed)} of {len(codes)} cases failed: " + ", ".join(r["code"] for r in failed),
+              file=log, flush=True)
     return sorted(results, key=lambda r: order[r["code"]])
 
 
@@ -135,4 +142,4 @@ def main(args):
     res = sweep(args.codes, args.profile, args.out or f"runs/{args.profile}", args.workers, args.scheduler,
                 args.t_end, config, progress=not args.no_progress)
     print(json.dumps(res, indent=1, ensure_ascii=False))
-    return 0
+    return 1 if any(r["status"].startswith("failed") for r in res) else 0

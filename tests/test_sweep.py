@@ -55,3 +55,16 @@ def test_bad_input(tmp_path):
         sw.sweep(["VLX"], "quick", tmp_path, progress=False)
     with pytest.raises(LampreyError, match="twice"):
         sw.sweep(["VLWs", "VLWσ"], "quick", tmp_path, progress=False)
+
+
+def test_failed_case_is_reported_and_does_not_stop_the_sweep(tmp_path):
+    """A case that cannot run (here: a time step above the stiff-link limit) is reported as failed
+    with its one-line reason; the sweep returns the other results instead of raising."""
+    cfg = profile("quick", "000S")
+    cfg.t_end = 0.02
+    cfg.numerics.dt = 0.01
+    log = io.StringIO()
+    res = sw.sweep(["000S", "V000"], "quick", tmp_path / "f", workers=1, config=cfg.to_dict(), progress=False, log=log)
+    assert [r["code"] for r in res] == ["000S", "V000"]
+    assert all(r["status"].startswith("failed: unstable configuration") for r in res)
+    assert "2 of 2 cases failed" in log.getvalue()
