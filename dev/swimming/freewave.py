@@ -1,8 +1,8 @@
 """A prescribed travelling wave on the lamprey body, free to translate and rotate (self-propelled).
 
-usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU]
+usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU] [ROT] [H0]
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
-A(s) = AMP (s/L + 0.03125)/1.03125 (a standard 2D anguilliform envelope), integrated along
+A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
 arclength so the midline keeps its length; lateral nodes at +-w(s)/2 along the normal.
 The shape is tethered by stiff targets whose mean position and orientation follow the
 body's own (a least-squares rigid fit), so the tethers apply no net force or torque.
@@ -20,6 +20,7 @@ a = sys.argv
 nx = int(a[1]); T = float(a[2]); Kt = float(a[3]) if len(a) > 3 else 1e5
 amp = float(a[4]) if len(a) > 4 else 0.125; lam = float(a[5]) if len(a) > 5 else 1.0
 mu = float(a[6]) if len(a) > 6 else 0.01
+H0 = float(a[8]) if len(a) > 8 else 0.03125 / 1.03125   # head amplitude / tail amplitude
 h = 7.5 * L / nx
 ny = next_fast_len(int(round(3 * L / h)), real=True)
 g = Grid(nx, ny, h)
@@ -32,9 +33,9 @@ s_n = X0[:, 0] - xh; off = X0[:, 1] - ym
 sg = np.linspace(0, L, 4001)
 
 def shape(t):
-    A = amp * L * (sg / L + 0.03125) / 1.03125
+    A = amp * L * (H0 + (1 - H0) * sg / L)
     k = 2 * np.pi / (lam * L)
-    dyds = A * k * np.cos(k * sg - 2 * np.pi * t) + amp * L / 1.03125 / L * np.sin(k * sg - 2 * np.pi * t)
+    dyds = A * k * np.cos(k * sg - 2 * np.pi * t) + amp * (1 - H0) * np.sin(k * sg - 2 * np.pi * t)
     th = np.arctan(dyds)
     ds = np.diff(sg)
     xm = np.concatenate([[0], np.cumsum(0.5 * (np.cos(th[1:]) + np.cos(th[:-1])) * ds)])
