@@ -202,7 +202,7 @@ class Swimmer:
     # -- static metadata stored with the run -----------------------------------------------
     def metadata(self):
         b = self.body
-        return {"grid": self.grid.config(), "dt": self.dt, "dt_limit": self.dt_limit,
+        return {"grid": self.grid.config(), "dt": self.dt, "dt_limit": self.dt_limit, "Fmax": self.Fmax,
                 "n_nodes": int(self.ib.n_nodes), "n_links": int(self.ib.structure.n_links),
                 "n_muscles": int(self.muscle_links.size), "length": b.length, "mass": b.mass,
                 "area": b.area, "perimeter": b.perimeter, "w_max": b.w_max}
