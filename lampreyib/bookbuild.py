@@ -122,6 +122,6 @@ def main(args):
     print("+", " ".join(cmd), flush=True)
     rc = subprocess.call(cmd, env=env)
     if rc == 0:
-        out = Path(args.out) if args.out else book / "_build"
+        out = Path(args.out) / "_build" if args.out else book / "_build"
         print(f"book built: {out / 'html' / 'index.html'}")
     return rc
