@@ -138,7 +138,7 @@ def test_muscle_drive_tension(body):
     muscle[d.links[d.active_index]] = True
     assert np.all(T[~muscle] == 0)
     assert np.allclose(T[d.links[d.active_index]], d.Fmax * d.taper[d.active_index] * Pc)
-    assert d.Fmax == pytest.approx(A.P0_CGS * body.w_max / 6)
+    assert d.Fmax == pytest.approx(A.P0_CGS * body.w_max / 4)   # the calibrated default (activation docstring)
     # a contracting left side bends the body towards the left (+y): positive curvature
     st = body.structure
     Tl = np.zeros(st.n_links)
