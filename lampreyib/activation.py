@@ -149,6 +149,19 @@ def default_fmax(body):
     return 1.5 * P0_CGS * body.w_max / 6.0
 
 
+def fmax_of(config, metadata=None):
+    """The Fmax [dyn/cm] a stored run used: its configuration's, else the one in its metadata,
+    else the default of this code for its body (runs before the metadata kept it)."""
+    v = (config.get("activation") or {}).get("Fmax")
+    if v is None and metadata:
+        v = metadata.get("Fmax")
+    if v is None:
+        from .body import BodyConfig, build_body
+
+        v = default_fmax(build_body(BodyConfig(**(config.get("body") or {}))))
+    return float(v)
+
+
 class MuscleDrive:
     """The muscles of a body: stimulus, inputs of the MuscleBank, and the link tensions.
 

@@ -116,13 +116,9 @@ class Replay:
         self.n_muscles = int(meta["n_muscles"])
         ac, num = cfg["activation"], cfg["numerics"]
         self.period = float(ac["period"])
-        if ac.get("Fmax") is None:   # the default of the code that ran (stored since in metadata)
-            from .activation import default_fmax
-            from .body import BodyConfig, build_body
+        from .activation import fmax_of
 
-            self.Fmax = float(meta.get("Fmax") or default_fmax(build_body(BodyConfig(**cfg.get("body", {})))))
-        else:
-            self.Fmax = float(ac["Fmax"])
+        self.Fmax = fmax_of(cfg, meta)
         self.ramp = float(ac.get("ramp_cycles", 0.0)) * self.period
         self.dt = float(meta.get("dt", num["dt"]))
         self.tau = float(num.get("muscle_rate_filter_s", 0.0))

@@ -100,7 +100,8 @@ def test_peak_normalized_force_is_bounded():
         L = run.metadata["length"]
         force = np.asarray(run["muscle"]["force"], float)
         taper = np.asarray(run["static"]["taper"], float)
-        Fmax = run.config["activation"]["Fmax"]
+        from lampreyib.activation import fmax_of
+        Fmax = fmax_of(run.config, run.metadata)
         scale = force[1:].max() / Fmax
         np.testing.assert_allclose(force[1:] / (Fmax * taper), run["muscle"]["Pc"][1:], atol=1e-2 * max(1, scale))
         assert out["s"].min() * L >= run.config.get("body", {}).get("head_passive", 0.12) * L - 1e-9
