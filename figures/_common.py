@@ -32,7 +32,6 @@ def cli(make_figure, name, doc):
 
 
 # -- where the swimmer runs are ---------------------------------------------------------------
-PAPER_DATA = os.path.join(HERE, "data", "paper")
 
 
 def data_root():
@@ -40,12 +39,13 @@ def data_root():
     points it at runs computed on the spot), else the committed paper-profile results
     figures/data/paper. One sub-folder per code, σ written as s (VLWs, 000S, ...), each holding
     a run.h5 readable by lampreyib.store.Run (full or compact form)."""
-    return os.environ.get("LAMPREYIB_DATA", PAPER_DATA)
+    from lampreyib.store import data_root as root
+    return root()
 
 
 def run_dir(code, root=None):
-    from lampreyib.codes import parse_code
-    return os.path.join(root or data_root(), parse_code(code).path_name)
+    from lampreyib.store import code_dir
+    return code_dir(code, root)
 
 
 def load_run(code, root=None):

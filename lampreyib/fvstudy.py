@@ -58,7 +58,7 @@ from .body import BodyConfig
 from .codes import ALL, parse_code
 from .errors import LampreyError
 from .muscle import TABLE1, MuscleBank
-from .store import Run
+from .store import Run, code_dir
 
 #: The force–velocity variants of the study: name, parameter changes relative to the run's own
 #: parameters (factors for alpha_m and alpha_p, values for alpha_max), optional code override.
@@ -72,15 +72,7 @@ for _amax in (1.0, 1.4, 2.2):
 VARIANTS.append({"name": "no velocity dependence (α ≡ 1)", "no_V": True})
 
 
-def _root(root):
-    if root is not None:
-        return str(root)
-    return os.environ.get("LAMPREYIB_DATA", os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                                         "figures", "data", "paper"))
-
-
-def run_dir(code, root=None):
-    return os.path.join(_root(root), parse_code(code).path_name)
+run_dir = code_dir   # the run folder of a code under the data root (lampreyib.store)
 
 
 def variant_params(base, variant):

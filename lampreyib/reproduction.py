@@ -27,6 +27,7 @@ import numpy as np
 from .analysis import analyze
 from .codes import ALL, SPRING_SOFT, parse_code
 from .errors import LampreyError
+from .store import code_dir
 
 #: the swimmer groups of §3.5
 STIFF, SOFT = "stiff", "soft"
@@ -103,15 +104,7 @@ PAPER = [
 ]
 
 
-def _root(root):
-    if root is not None:
-        return str(root)
-    return os.environ.get("LAMPREYIB_DATA", os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                                                         "figures", "data", "paper"))
-
-
-def run_path(code, root=None):
-    return os.path.join(_root(root), parse_code(code).path_name)
+run_path = code_dir   # the run folder of a code under the data root (lampreyib.store)
 
 
 def available(root=None):

@@ -63,6 +63,21 @@ def atomic_write(path, writer):
             tmp.unlink()
 
 
+def data_root(root=None) -> str:
+    """Folder of stored swimmer runs that the figures, the book and the studies read: ``root``
+    if given, else $LAMPREYIB_DATA, else the committed paper-profile results figures/data/paper."""
+    if root is not None:
+        return str(root)
+    return os.environ.get("LAMPREYIB_DATA", str(Path(__file__).resolve().parent.parent / "figures" / "data" / "paper"))
+
+
+def code_dir(code, root=None) -> str:
+    """The run folder of one swimmer code under the data root (σ written as s)."""
+    from .codes import parse_code
+
+    return os.path.join(data_root(root), parse_code(code).path_name)
+
+
 def config_hash(config: dict) -> str:
     return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
 
