@@ -49,6 +49,17 @@ static inline __attribute__((always_inline)) void pad_row(double *restrict dst, 
     dst[nx + 3] = src[1];
 }
 
+/* w[k] = src[(i0 − 2 + k) mod n], k = 0..7: the periodic neighbourhood of columns i0, i0+1
+ * (index i -> w[i - i0 + 2]) */
+static inline __attribute__((always_inline)) void window(double *restrict w, const double *restrict src, ptrdiff_t n,
+                                                         ptrdiff_t i0)
+{
+    for (ptrdiff_t k = 0; k < 8; k++) {
+        ptrdiff_t i = (i0 - 2 + k) % n;
+        w[k] = src[i < 0 ? i + n : i];
+    }
+}
+
 static inline __attribute__((always_inline)) void row_fluxes(ptrdiff_t nx, const double *restrict U, const double *restrict V,
                        const double *restrict VP, const double *restrict urm, const double *restrict ur,
                        const double *restrict urp, const double *restrict urp2,
@@ -72,31 +83,30 @@ static inline __attribute__((always_inline)) void row_fluxes(ptrdiff_t nx, const
     }
 }
 
-/* max(m, bits of |q_i|): the IEEE-754 bit patterns of non-negative doubles order like the
+/* max(m, bits of |q|): the IEEE-754 bit patterns of non-negative doubles order like the
  * numbers, and NaN/inf patterns lie above every finite one, so one integer max (which
  * vectorises, unlike a floating max that must honour NaN) gives max|q| and the finite test. */
-static inline __attribute__((always_inline)) int64_t row_absmax_bits(ptrdiff_t nx, const double *restrict q,
-                                                                     int64_t m)
+static inline __attribute__((always_inline)) int64_t absmax_bits(const double *q, int64_t m)
 {
-    for (ptrdiff_t i = 0; i < nx; i++) {
-        int64_t b;
-        memcpy(&b, q + i, sizeof b);
-        b &= INT64_MAX;
-        m = b > m ? b : m;
-    }
-    return m;
+    int64_t b;
+    memcpy(&b, q, sizeof b);
+    b &= INT64_MAX;
+    return b > m ? b : m;
 }
 
+/* The right-hand side of row j, and max|u|, max|v| of the row, in one loop (a separate loop
+ * for the maxima, or nuhr/nvhr without restrict, made the pass ~15% slower). */
 static inline __attribute__((always_inline)) void row_rhs(ptrdiff_t nx, const double *restrict U, const double *restrict V,
                     const double *restrict urm, const double *restrict urp,
                     const double *restrict vrm, const double *restrict vrp,
                     const double *restrict FX, const double *restrict FYH, const double *restrict FYL,
                     const double *restrict GX, const double *restrict GYH, const double *restrict GYL,
-                    double *nuhr, double *nvhr,
+                    double *restrict nuhr, double *restrict nvhr,
                     double ih, double idt, double hnu, double c_new, double c_old,
                     double *restrict rur, double *restrict rvr,
                     int64_t *umax, int64_t *vmax)
 {
+    int64_t mu = *umax, mv = *vmax;
     for (ptrdiff_t i = 0; i < nx; i++) {
         double nlu = (FX[i + 1] - FX[i] + FYH[i] - FYL[i]) * ih;
         double nlv = (GX[i + 1] - GX[i] + GYH[i] - GYL[i]) * ih;
@@ -108,9 +118,11 @@ static inline __attribute__((always_inline)) void row_rhs(ptrdiff_t nx, const do
         lap = V[i - 1] + V[i + 1] + vrm[i] + vrp[i] - 4.0 * y;
         rvr[i] = y * idt + hnu * lap - (c_new * nlv + c_old * nvhr[i]);
         nvhr[i] = nlv;
+        mu = absmax_bits(U + i, mu);
+        mv = absmax_bits(V + i, mv);
     }
-    *umax = row_absmax_bits(nx, U, *umax);
-    *vmax = row_absmax_bits(nx, V, *vmax);
+    *umax = mu;
+    *vmax = mv;
 }
 
 static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int nx,
@@ -158,17 +170,53 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
         const double *urp = u + (size_t)jp * nx, *urp2 = u + (size_t)jp2 * nx;
         const double *vr = v + (size_t)j * nx, *vrm = v + (size_t)jm * nx;
         const double *vrp = v + (size_t)jp * nx, *vrp2 = v + (size_t)jp2 * nx;
-        pad_row(uj, ur, nx);
-        pad_row(vj, vr, nx);
-        pad_row(vjp, vrp, nx);
-        row_fluxes(nx, uj + 2, vj + 2, vjp + 2, urm, ur, urp, urp2, vrm, vr, vrp, vrp2, ck,
-                   fx + 1, fyhi, gx, gyhi);
-        fx[0] = fx[nx];
-        gx[nx] = gx[0];
         double *rur = ru + (size_t)j * nx, *rvr = rv + (size_t)j * nx;
         double *nuhr = nuh + (size_t)j * nx, *nvhr = nvh + (size_t)j * nx;
-        row_rhs(nx, uj + 2, vj + 2, urm, urp, vrm, vrp, fx, fyhi, fylo, gx, gyhi, gylo, nuhr, nvhr, ih, idt, hnu,
-                c_new, c_old, rur, rvr, &umax, &vmax);
+        /* three column ranges: [2, nx-2) straight from the rows (the stencils reach two columns
+         * each way), and the two edge pairs from small periodic windows (copying whole padded
+         * rows instead cost ~10% of the pass) */
+        for (int part = 0; part < 3; part++) {
+            const ptrdiff_t i0 = part == 0 ? 2 : (part == 1 ? 0 : nx - 2);
+            const ptrdiff_t n = part == 0 ? nx - 4 : 2;
+            const double *U, *V, *VP;
+            if (part == 0) {
+                U = ur + i0;
+                V = vr + i0;
+                VP = vrp + i0;
+            } else {
+                window(uj, ur, nx, i0);
+                window(vj, vr, nx, i0);
+                window(vjp, vrp, nx, i0);
+                U = uj + 2;
+                V = vj + 2;
+                VP = vjp + 2;
+            }
+            if (n <= 0)
+                continue;
+            row_fluxes(n, U, V, VP, urm + i0, ur + i0, urp + i0, urp2 + i0, vrm + i0, vr + i0, vrp + i0,
+                       vrp2 + i0, ck, fx + 1 + i0, fyhi + i0, gx + i0, gyhi + i0);
+        }
+        fx[0] = fx[nx];
+        gx[nx] = gx[0];
+        for (int part = 0; part < 3; part++) {
+            const ptrdiff_t i0 = part == 0 ? 2 : (part == 1 ? 0 : nx - 2);
+            const ptrdiff_t n = part == 0 ? nx - 4 : 2;
+            const double *U, *V;
+            if (part == 0) {
+                U = ur + i0;
+                V = vr + i0;
+            } else {
+                window(uj, ur, nx, i0);
+                window(vj, vr, nx, i0);
+                U = uj + 2;
+                V = vj + 2;
+            }
+            if (n <= 0)
+                continue;
+            row_rhs(n, U, V, urm + i0, urp + i0, vrm + i0, vrp + i0, fx + i0, fyhi + i0, fylo + i0, gx + i0,
+                    gyhi + i0, gylo + i0, nuhr + i0, nvhr + i0, ih, idt, hnu, c_new, c_old, rur + i0, rvr + i0,
+                    &umax, &vmax);
+        }
         if (has_force) {
             double *fur = fu + (size_t)j * nx, *fvr = fv + (size_t)j * nx;
             for (i = 0; i < nx; i++) {
@@ -188,37 +236,6 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
         memcpy(umax_out, &umax, sizeof umax);
         memcpy(vmax_out, &vmax, sizeof vmax);
         *finite_out = umax < inf_bits && vmax < inf_bits;
-    }
-}
-
-/* In place on the rfft2 coefficients (interleaved re, im; shape (ny, nk)):
- * u_hat <- P[R_hat / (1/dt - (nu/2) L)], the Crank-Nicolson Helmholtz solve followed by the
- * exact MAC projection. ax (nk complex), ay (ny complex): symbols (exp(i k h) - 1)/h. */
-void fluid_spectral_solve(int ny, int nk, double *restrict uh, double *restrict vh,
-                          const double *restrict ax, const double *restrict ay,
-                          double idt, double hnu)
-{
-    int j, k;
-    for (j = 0; j < ny; j++) {
-        const double br = ay[2 * j], bi = ay[2 * j + 1];
-        const double ly = br * br + bi * bi;
-        double *ur = uh + (size_t)2 * j * nk, *vr = vh + (size_t)2 * j * nk;
-        for (k = 0; k < nk; k++) {
-            const double ar = ax[2 * k], ai = ax[2 * k + 1];
-            const double l = ar * ar + ai * ai + ly; /* -L >= 0 */
-            const double s = 1.0 / (idt + hnu * l);
-            const double il = 1.0 / (l + (l == 0.0 ? 1.0 : 0.0)); /* l = 0 only at k = 0, where d = 0 */
-            const double xr = ur[2 * k], xi = ur[2 * k + 1];
-            const double yr = vr[2 * k], yi = vr[2 * k + 1];
-            /* d = a x + b y ; phi = -d s / l ; new = s x + conj(a) phi */
-            const double dr = ar * xr - ai * xi + br * yr - bi * yi;
-            const double di = ar * xi + ai * xr + br * yi + bi * yr;
-            const double pr = -dr * s * il, pi = -di * s * il;
-            ur[2 * k] = s * xr + ar * pr + ai * pi;
-            ur[2 * k + 1] = s * xi + ar * pi - ai * pr;
-            vr[2 * k] = s * yr + br * pr + bi * pi;
-            vr[2 * k + 1] = s * yi + br * pi - bi * pr;
-        }
     }
 }
 
@@ -260,64 +277,73 @@ void fluid_explicit_rhs(RHS_ARGS)
     explicit_rhs_default(RHS_CALL);
 }
 
-/* The same solve with the real factors precomputed for one dt:
- * S[j, k] = 1 / (1/dt + (nu/2) l), Q[j, k] = S / l (0 at l = 0), l = |ax_k|^2 + |ay_j|^2. */
-void fluid_spectral_factors(int ny, int nk, const double *restrict ax, const double *restrict ay,
-                            double idt, double hnu, double *restrict S, double *restrict Q)
+/* In place on the rfft2 coefficients (interleaved re, im; shape (ny, nk)):
+ * u_hat <- P[R_hat / (1/dt - (nu/2) L)], the Crank-Nicolson Helmholtz solve followed by the
+ * exact MAC projection. ax (nk complex), ay (ny complex): symbols (exp(i k h) - 1)/h.
+ * With l = |ax|^2 + |ay|^2 = -L >= 0, s = 1/(1/dt + hnu l) and q = s/l (0 at l = 0, only
+ * k = 0, where the divergence d is 0): new = s x - conj(a) q d, d = a·x. One division per
+ * coefficient (q; s = q l), computed on the fly: reading precomputed s, q tables cost more
+ * memory traffic than the division. */
+static inline __attribute__((always_inline)) void spectral_body(int ny, int nk, double *restrict uh,
+                                                                double *restrict vh, const double *restrict ax,
+                                                                const double *restrict ay, double idt, double hnu)
 {
-    for (int j = 0; j < ny; j++) {
-        const double ly = ay[2 * j] * ay[2 * j] + ay[2 * j + 1] * ay[2 * j + 1];
-        for (int k = 0; k < nk; k++) {
-            const double l = ax[2 * k] * ax[2 * k] + ax[2 * k + 1] * ax[2 * k + 1] + ly;
-            const double sv = 1.0 / (idt + hnu * l);
-            S[(size_t)j * nk + k] = sv;
-            Q[(size_t)j * nk + k] = l > 0.0 ? sv / l : 0.0;
-        }
-    }
-}
-
-static inline __attribute__((always_inline)) void spectral_cached_body(
-    int ny, int nk, double *restrict uh, double *restrict vh, const double *restrict ax,
-    const double *restrict ay, const double *restrict S, const double *restrict Q)
-{
+    const double dt = 1.0 / idt;
     for (int j = 0; j < ny; j++) {
         const double br = ay[2 * j], bi = ay[2 * j + 1];
+        const double ly = br * br + bi * bi;
         double *restrict ur = uh + (size_t)2 * j * nk, *restrict vr = vh + (size_t)2 * j * nk;
-        const double *restrict Sr = S + (size_t)j * nk, *restrict Qr = Q + (size_t)j * nk;
         for (int k = 0; k < nk; k++) {
             const double ar = ax[2 * k], ai = ax[2 * k + 1];
-            const double s = Sr[k], q = Qr[k];
+            const double l = ar * ar + ai * ai + ly;
+            const double q = 1.0 / ((idt + hnu * l) * (l + (l == 0.0 ? 1.0 : 0.0)));
+            const double sv = l > 0.0 ? q * l : dt;
             const double xr = ur[2 * k], xi = ur[2 * k + 1];
             const double yr = vr[2 * k], yi = vr[2 * k + 1];
             const double pr = -q * (ar * xr - ai * xi + br * yr - bi * yi);
             const double pi = -q * (ar * xi + ai * xr + br * yi + bi * yr);
-            ur[2 * k] = s * xr + ar * pr + ai * pi;
-            ur[2 * k + 1] = s * xi + ar * pi - ai * pr;
-            vr[2 * k] = s * yr + br * pr + bi * pi;
-            vr[2 * k + 1] = s * yi + br * pi - bi * pr;
+            ur[2 * k] = sv * xr + ar * pr + ai * pi;
+            ur[2 * k + 1] = sv * xi + ar * pi - ai * pr;
+            vr[2 * k] = sv * yr + br * pr + bi * pi;
+            vr[2 * k + 1] = sv * yi + br * pi - bi * pr;
         }
     }
 }
 
 #define SP_ARGS int ny, int nk, double *restrict uh, double *restrict vh, const double *restrict ax, \
-    const double *restrict ay, const double *restrict S, const double *restrict Q
-#define SP_CALL ny, nk, uh, vh, ax, ay, S, Q
+    const double *restrict ay, double idt, double hnu
+#define SP_CALL ny, nk, uh, vh, ax, ay, idt, hnu
 
-__attribute__((noinline)) static void spectral_cached_default(SP_ARGS) { spectral_cached_body(SP_CALL); }
+__attribute__((noinline)) static void spectral_default(SP_ARGS) { spectral_body(SP_CALL); }
 #if DISPATCH_AVX2
-__attribute__((target("avx2,fma"), noinline)) static void spectral_cached_avx2(SP_ARGS)
+__attribute__((target("avx2,fma"), noinline)) static void spectral_avx2(SP_ARGS) { spectral_body(SP_CALL); }
+/* 512-bit vectors: the divisions are what this loop waits on (measured ~25% faster than AVX2) */
+__attribute__((target("avx512f,avx512dq,avx512vl,avx2,fma,prefer-vector-width=512"), noinline))
+static void spectral_avx512(SP_ARGS) { spectral_body(SP_CALL); }
+
+static int have_avx512(void)
 {
-    spectral_cached_body(SP_CALL);
+    static int have = -1;
+    if (have < 0) {
+        __builtin_cpu_init();
+        have = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+               __builtin_cpu_supports("avx512vl") && have_avx2_fma();
+    }
+    return have;
 }
 #endif
 
-void fluid_spectral_solve_cached(SP_ARGS)
+void fluid_spectral_solve(SP_ARGS)
 {
 #if DISPATCH_AVX2
+    if (have_avx512()) {
+        spectral_avx512(SP_CALL);
+        return;
+    }
     if (have_avx2_fma()) {
-        spectral_cached_avx2(SP_CALL);
+        spectral_avx2(SP_CALL);
         return;
     }
 #endif
-    spectral_cached_default(SP_CALL);
+    spectral_default(SP_CALL);
 }

@@ -90,6 +90,17 @@ cdef inline void _spread_point(double* base, long nx, long i0, long j0, long ny,
     cdef long a, b, jj
     cdef double fb
     cdef double* rowp
+    if i0 + W <= nx:
+        # the stencil's columns do not wrap (the common case): contiguous, no index table
+        for b in range(W):
+            jj = j0 + b
+            if jj >= ny:
+                jj -= ny
+            rowp = base + jj * nx + i0
+            fb = f * wy[b]
+            for a in range(W):
+                rowp[a] += fb * wx[a]
+        return
     _columns(ii, i0, nx, W)
     for b in range(W):
         jj = j0 + b
@@ -108,6 +119,18 @@ cdef inline double _interp_point(const double* base, long nx, long i0, long j0, 
     cdef long a, b, jj
     cdef double acc = 0.0, row
     cdef const double* rowp
+    if i0 + W <= nx:
+        # the stencil's columns do not wrap (the common case): contiguous, no index table
+        for b in range(W):
+            jj = j0 + b
+            if jj >= ny:
+                jj -= ny
+            rowp = base + jj * nx + i0
+            row = 0.0
+            for a in range(W):
+                row = row + rowp[a] * wx[a]
+            acc = acc + row * wy[b]
+        return acc
     _columns(ii, i0, nx, W)
     for b in range(W):
         jj = j0 + b
@@ -190,3 +213,37 @@ def interp_mac(const double[:, ::1] u, const double[:, ::1] v, const double[:, :
     with nogil:
         _interp_c(u, X, Uu, h, 0.0, 0.5 * h, kind)
         _interp_c(v, X, Uv, h, 0.5 * h, 0.0, kind)
+
+
+cdef void _interp_avg_c(const double[:, ::1] f0, const double[:, ::1] f1, const double[:, ::1] X,
+                        double[:] U, double h, double x0, double y0, int kind) noexcept nogil:
+    """U[n] = ½ (J f0 + J f1)(X_n): the weights of each point computed once for both fields."""
+    cdef Py_ssize_t n, N = X.shape[0]
+    cdef long ny = f0.shape[0], nx = f0.shape[1]
+    cdef double wx[4]
+    cdef double wy[4]
+    cdef long i0, j0
+    cdef double inv_h = 1.0 / h, a, b
+    cdef const double* base0 = &f0[0, 0]
+    cdef const double* base1 = &f1[0, 0]
+    for n in range(N):
+        i0 = _wrap(_weights((X[n, 0] - x0) * inv_h, kind, wx), nx)
+        j0 = _wrap(_weights((X[n, 1] - y0) * inv_h, kind, wy), ny)
+        if kind == 2:
+            a = _interp_point(base0, nx, i0, j0, ny, wx, wy, 3)
+            b = _interp_point(base1, nx, i0, j0, ny, wx, wy, 3)
+        else:
+            a = _interp_point(base0, nx, i0, j0, ny, wx, wy, 4)
+            b = _interp_point(base1, nx, i0, j0, ny, wx, wy, 4)
+        U[n] = (a + b) * 0.5
+
+
+def interp_mac_avg(const double[:, ::1] u0, const double[:, ::1] v0, const double[:, ::1] u1,
+                   const double[:, ::1] v1, const double[:, ::1] X, double[:, ::1] U, double h, int kind):
+    """U = ½ [J(X)(u0, v0) + J(X)(u1, v1)] (N, 2), both MAC components; the same numbers as two
+    interp_mac calls summed and halved, with the weights computed once."""
+    cdef double[:] Uu = U[:, 0]
+    cdef double[:] Uv = U[:, 1]
+    with nogil:
+        _interp_avg_c(u0, u1, X, Uu, h, 0.0, 0.5 * h, kind)
+        _interp_avg_c(v0, v1, X, Uv, h, 0.5 * h, 0.0, kind)

@@ -7,10 +7,16 @@ lamprey body of :mod:`lampreyib.body` (three filaments, 1,283 nodes, 4,482 links
 Reported:
 
 nx, ny, points, links    sizes
-step_ms                  one full coupled step (IBIntegrator.step, compiled kernels), median
+step_ms                  one full coupled step (IBIntegrator.step, compiled kernels)
 fft_floor_ms             the FFTs that step performs (2 rfft2 + 2 inverse, scipy.fft, one worker),
                          timed alone in the same process on the step's own right-hand-side arrays
 ratio                    step_ms / fft_floor_ms
+step_min_ms, fft_floor_min_ms, ratio_min
+                         the same from the fastest round of each
+
+Timing: rounds of 20 steps alternate with rounds of 20 FFT sets (the four transforms), so that
+both see the same state of the machine; step_ms and fft_floor_ms are the medians over the
+rounds of the mean time per step (per FFT set) in a round, the *_min_ms the fastest round.
 numpy_step_ms            the same step with the NumPy reference kernels (fluid, spreading,
                          interpolation, link forces)
 scaling                  step_ms at three grid sizes (the domain fixed, h halved / doubled)
@@ -68,6 +74,7 @@ def stable_dt(it):
 
 
 def time_steps(it, dt, n=60, warm=5):
+    """(median, min) over single steps of the step time, ms."""
     for _ in range(warm):
         it.step(dt)
     ts = []
@@ -78,13 +85,30 @@ def time_steps(it, dt, n=60, warm=5):
     return float(np.median(ts)) * 1e3, float(np.min(ts)) * 1e3
 
 
+def time_step_and_floor(it, dt, rounds=15, per_round=20, warm=5):
+    """Interleaved rounds of `per_round` steps and of `per_round` FFT sets (the step's four
+    transforms on its own right-hand-side arrays); returns the per-round mean times (ms) as two
+    arrays (steps, FFT sets)."""
+    fl, g = it.fluid, it.grid
+    for _ in range(warm):
+        it.step(dt)
+    steps, ffts = [], []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(per_round):
+            it.step(dt)
+        steps.append((time.perf_counter() - t0) / per_round)
+        ffts.append(fft_floor(g, arrays=(fl._ru, fl._rv), rounds=1, per_round=per_round) * 1e-3)
+    return np.array(steps) * 1e3, np.array(ffts) * 1e3
+
+
 def run(sizes=True, n=100):
     """Run the benchmark; returns the dict described in the module docstring."""
     it = setup()
     dt = stable_dt(it)
     g = it.grid
-    step_ms, step_min = time_steps(it, dt, n)
-    floor = fft_floor(g, arrays=(it.fluid._ru, it.fluid._rv))
+    steps, ffts = time_step_and_floor(it, dt, rounds=max(5, n // 20 * 3))
+    step_ms, floor = float(np.median(steps)), float(np.median(ffts))
     itn = setup(backend="numpy")
     np_ms, _ = time_steps(itn, dt, max(10, n // 5), warm=2)
     res = {
@@ -94,9 +118,12 @@ def run(sizes=True, n=100):
         "points": it.n_nodes,
         "links": it.structure.n_links,
         "step_ms": step_ms,
-        "step_min_ms": step_min,
         "fft_floor_ms": floor,
         "ratio": step_ms / floor,
+        "step_min_ms": float(steps.min()),
+        "fft_floor_min_ms": float(ffts.min()),
+        "ratio_min": float(steps.min() / ffts.min()),
+        "rounds": int(steps.size),
         "numpy_step_ms": np_ms,
     }
     if sizes:
@@ -106,9 +133,9 @@ def run(sizes=True, n=100):
                 sc.append({"nx": nx, "ny": ny, "step_ms": step_ms, "fft_floor_ms": floor})
                 continue
             itk = setup(nx, ny)
-            ms, _ = time_steps(itk, stable_dt(itk), max(20, n // 2 if nx < 1000 else n // 4))
-            sc.append({"nx": nx, "ny": ny, "step_ms": ms,
-                       "fft_floor_ms": fft_floor(itk.grid, arrays=(itk.fluid._ru, itk.fluid._rv))})
+            st, ff = time_step_and_floor(itk, stable_dt(itk), rounds=5 if nx < 1000 else 3,
+                                         per_round=20 if nx < 1000 else 10)
+            sc.append({"nx": nx, "ny": ny, "step_ms": float(np.median(st)), "fft_floor_ms": float(np.median(ff))})
         res["scaling"] = sc
     import scipy
 

@@ -62,7 +62,7 @@ def run(profile_name="paper", code="VLWσ", steps=400, warmup=50):
     patch(fluid, "_irfft2", "FFTs (scipy.fft)")
     kern = types.SimpleNamespace(**{k: getattr(fluid._fluid, k) for k in dir(fluid._fluid) if not k.startswith("__")})
     kern.explicit_rhs = T.wrap("advection + explicit rhs", fluid._fluid.explicit_rhs)
-    kern.spectral_solve_cached = T.wrap("spectral solve + projection", fluid._fluid.spectral_solve_cached)
+    kern.spectral_solve = T.wrap("spectral solve + projection", fluid._fluid.spectral_solve)
     saved.append((fluid, "_fluid", fluid._fluid))
     fluid._fluid = kern
     patch(ib, "interp_mac", "interpolation (3 per step)")

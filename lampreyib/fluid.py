@@ -279,7 +279,6 @@ class FluidSolver:
         self.last_umax = 0.0
         self.last_vmax = 0.0
         self._dt_pending = None
-        self._factors_dt = None  # dt of the cached spectral factors
 
     # -- state ------------------------------------------------------------------------
     def set_velocity(self, u, v):
@@ -394,13 +393,7 @@ class FluidSolver:
         uh = sfft.rfft2(self._ru, workers=1)
         vh = sfft.rfft2(self._rv, workers=1)
         if self.backend == "cython":
-            if self._factors_dt != dt:
-                nk = g.nx // 2 + 1
-                self._S = np.empty((g.ny, nk))
-                self._Q = np.empty((g.ny, nk))
-                _fluid.spectral_factors(g.ax, g.ay, 1.0 / dt, 0.5 * self.nu, self._S, self._Q)
-                self._factors_dt = dt
-            _fluid.spectral_solve_cached(uh, vh, g.ax, g.ay, self._S, self._Q)
+            _fluid.spectral_solve(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
         else:
             uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
         self.u = _irfft2(uh, g.nx)
@@ -414,11 +407,12 @@ class FluidSolver:
         return finite
 
 
-def fft_floor(grid, repeat=200, arrays=None):
+def fft_floor(grid, rounds=10, arrays=None, per_round=20):
     """Time (ms) of the FFTs one fluid step performs: 2 rfft2 + 2 inverse (:func:`_irfft2`)
-    on (ny, nx) arrays, the same calls as :meth:`FluidSolver.end_step`, best of several
-    rounds of 20. `arrays`: the two (ny, nx) arrays to transform (e.g. a solver's right-hand
-    side buffers, so that the floor is measured on the step's own arrays); default random."""
+    on (ny, nx) arrays, the same calls as :meth:`FluidSolver.end_step`: the mean over a round
+    of `per_round` repetitions, best of `rounds` rounds. `arrays`: the two (ny, nx) arrays to
+    transform (e.g. a solver's right-hand side buffers, so that the floor is measured on the
+    step's own arrays); default random."""
     import time
 
     if arrays is None:
@@ -427,12 +421,12 @@ def fft_floor(grid, repeat=200, arrays=None):
     else:
         a, b = arrays
     best = np.inf
-    for _ in range(max(3, repeat // 20)):
+    for _ in range(max(1, rounds)):
         t0 = time.perf_counter()
-        for _ in range(20):
+        for _ in range(per_round):
             ah = sfft.rfft2(a, workers=1)
             bh = sfft.rfft2(b, workers=1)
             _irfft2(ah, grid.nx)
             _irfft2(bh, grid.nx)
-        best = min(best, (time.perf_counter() - t0) / 20)
+        best = min(best, (time.perf_counter() - t0) / per_round)
     return best * 1e3

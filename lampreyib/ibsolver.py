@@ -100,6 +100,10 @@ class IBIntegrator:
         if backend not in (None, "cython", "numpy"):
             raise LampreyError(f"backend must be None, 'cython' or 'numpy', got {backend!r}")
         self.backend = backend
+        # compiled kernels called directly on the integrator's own arrays (validated once
+        # here and by construction each step) instead of through the checking wrappers
+        self._fast = ib._backend(backend) == "cython"
+        self._kcode = ib.KINDS[self.kind]
         if structure is None and X is None:
             self.X = np.zeros((0, 2))
         else:
@@ -174,7 +178,13 @@ class IBIntegrator:
                        t=t_start, step=step_start)
         try:
             if have_nodes:
-                U0 = ib.interp_mac(u0, v0, self.X, h, kind=self.kind, backend=self.backend)
+                if self._fast:
+                    U0 = np.empty_like(self.X)
+                    ib._ib.interp_mac(u0, v0, self.X, U0, h, self._kcode)
+                    if not np.isfinite(U0.sum()):
+                        raise LampreyError("the interpolated node velocity is not finite")
+                else:
+                    U0 = ib.interp_mac(u0, v0, self.X, h, kind=self.kind, backend=self.backend)
                 Xh = self.X + (0.5 * dt) * U0
                 th = fl.t + 0.5 * dt
                 if self.force_fn is not None:
@@ -182,8 +192,13 @@ class IBIntegrator:
                 else:
                     F = self._structure_forces(Xh)
                 # spread F/ρ straight into the right-hand side (force density / ρ)
-                ib.spread_mac(Xh, F * (1.0 / fl.rho) if fl.rho != 1.0 else F, g.shape, h, out_u=ru, out_v=rv,
-                              kind=self.kind, backend=self.backend)
+                Fs = F * (1.0 / fl.rho) if fl.rho != 1.0 else F
+                if self._fast and Fs.shape == Xh.shape:
+                    if not np.isfinite(Fs.sum()):
+                        raise LampreyError("the structure forces are not finite")
+                    ib._ib.spread_mac(Xh, Fs, ru, rv, h, self._kcode)
+                else:
+                    ib.spread_mac(Xh, Fs, g.shape, h, out_u=ru, out_v=rv, kind=self.kind, backend=self.backend)
             if self.body_force is not None:
                 self._fu.fill(0.0)
                 self._fv.fill(0.0)
@@ -200,12 +215,14 @@ class IBIntegrator:
         if not finite:
             self._fail(dt, "non-finite fluid velocity", np.nan, self._dt_hint())
         if have_nodes:
-            try:
-                Uh = ib.interp_mac(u0, v0, Xh, h, kind=self.kind, backend=self.backend)
-                Uh += ib.interp_mac(fl.u, fl.v, Xh, h, kind=self.kind, backend=self.backend)
-            except LampreyError as exc:
-                self._fail(dt, f"non-finite fluid velocity ({exc})", np.nan, self._dt_hint())
-            Uh *= 0.5
+            if self._fast:
+                Uh = np.empty_like(self.X)
+                ib._ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh, Uh, h, self._kcode)
+            else:
+                try:
+                    Uh = ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh, h, kind=self.kind, backend=self.backend)
+                except LampreyError as exc:
+                    self._fail(dt, f"non-finite fluid velocity ({exc})", np.nan, self._dt_hint())
             Xn = self.X + dt * Uh
             if not np.isfinite(Xn.sum()):
                 self._fail(dt, "non-finite node positions", np.nan, self._dt_hint())

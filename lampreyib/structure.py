@@ -420,10 +420,9 @@ class Structure:
         L = self.link_lengths(X)
         R = self.link_R
         ok = R > 0
-        if not ok.any():
-            return None
-        strain = np.zeros_like(L)
-        strain[ok] = (L[ok] - R[ok]) / R[ok]
+        strain = L - R  # (L − R)/R where R > 0, else 0
+        np.divide(strain, R, out=strain, where=ok)
+        strain[~ok] = 0.0
         k = int(np.argmax(np.abs(strain)))
         if abs(strain[k]) <= max_strain:
             return None

@@ -135,8 +135,11 @@ def test_cython_equals_numpy_reference():
     assert np.abs(s1.nu_old - s2.nu_old).max() < 1e-12 * np.abs(s2.nu_old).max()
 
 
-def test_kernels_individually_match_reference():
-    g = Grid(24, 20, 0.3)
+@pytest.mark.parametrize("nx,ny", [(24, 20), (4, 4), (5, 4), (7, 6), (9, 5)])
+def test_kernels_individually_match_reference(nx, ny):
+    # (4, 4) .. (9, 5): the compiled pass treats columns 0, 1, nx−2, nx−1 apart from the rest;
+    # grids this narrow make those edge ranges meet or overlap
+    g = Grid(nx, ny, 0.3)
     rng = np.random.default_rng(7)
     u, v, nuo, nvo, fu, fv = (rng.standard_normal(g.shape) for _ in range(6))
     ru, rv = np.zeros(g.shape), np.zeros(g.shape)
@@ -154,16 +157,9 @@ def test_kernels_individually_match_reference():
     uh = sfft.rfft2(ru)
     vh = sfft.rfft2(rv)
     a, b = fluid.spectral_solve_numpy(uh, vh, g.ax, g.ay, 100.0, 0.05)
-    uc, vc = uh.copy(), vh.copy()
     _fluid.spectral_solve(uh, vh, g.ax, g.ay, 100.0, 0.05)
     assert np.abs(uh - a).max() < 1e-13 * np.abs(a).max()
     assert np.abs(vh - b).max() < 1e-13 * np.abs(b).max()
-    S = np.empty(uc.shape)
-    Q = np.empty(uc.shape)
-    _fluid.spectral_factors(g.ax, g.ay, 100.0, 0.05, S, Q)
-    _fluid.spectral_solve_cached(uc, vc, g.ax, g.ay, S, Q)
-    assert np.abs(uc - a).max() < 1e-13 * np.abs(a).max()
-    assert np.abs(vc - b).max() < 1e-13 * np.abs(b).max()
 
 
 def test_nonfinite_velocity_flagged():
