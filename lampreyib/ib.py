@@ -409,17 +409,17 @@ def interp_mac_avg(u0, v0, u1, v1, X, h, kind="peskin4", backend=None, out=None)
     """½ [J(X)(u0, v0) + J(X)(u1, v1)], (N, 2): the mean of two MAC velocities at the same
     points (the corrector of the IB step), the same numbers as two :func:`interp_mac` calls
     summed and halved; the compiled kernel computes each point's weights once."""
-    if _backend(backend) == "numpy":
-        U = interp_mac(u0, v0, X, h, kind=kind, backend="numpy", out=out)
-        U += interp_mac(u1, v1, X, h, kind=kind, backend="numpy")
-        U *= 0.5
-        return U
     kind = _kind(kind)
     fields = [_field(f, name) for f, name in ((u0, "u0"), (v0, "v0"), (u1, "u1"), (v1, "v1"))]
     for f, name in zip(fields[1:], ("v0", "u1", "v1")):
         if f.shape != fields[0].shape:
             raise LampreyError(f"{name} has shape {f.shape} but u0 has shape {fields[0].shape}; expected the same")
     _grid_shape(fields[0].shape, _SUPPORT[kind], "u0 shape")
+    if _backend(backend) == "numpy":
+        U = interp_mac(*fields[:2], X, h, kind=kind, backend="numpy", out=out)
+        U += interp_mac(*fields[2:], X, h, kind=kind, backend="numpy")
+        U *= 0.5
+        return U
     X = _points(X)
     h = _spacing(h)
     U = _lag_out(out, X.shape[0])

@@ -108,6 +108,30 @@ def test_cython_matches_numpy(kind):
 
 @pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("kind", KINDS)
+def test_interp_mac_avg_is_mean_of_two(kind, backend):
+    """The corrector's fused kernel gives the same numbers as two interpolations summed and
+    halved (to the bit), for points inside the grid and on its periodic seams."""
+    rng = np.random.default_rng(11)
+    ny, nx, h = 18, 22, 0.4
+    fields = [rng.standard_normal((ny, nx)) for _ in range(4)]
+    X = np.column_stack([rng.uniform(-0.5, nx * h + 0.5, 40), rng.uniform(-0.5, ny * h + 0.5, 40)])
+    X[:4] = [[0.05 * h, 0.05 * h], [nx * h - 0.1 * h, ny * h - 0.2 * h], [-0.3 * h, 3.0], [2.0, -0.4 * h]]
+    ref = ib.interp_mac(*fields[:2], X, h, kind=kind, backend=backend)
+    ref += ib.interp_mac(*fields[2:], X, h, kind=kind, backend=backend)
+    ref *= 0.5
+    got = ib.interp_mac_avg(*fields, X, h, kind=kind, backend=backend)
+    assert np.array_equal(got, ref)
+    with pytest.raises(LampreyError, match="shape"):
+        ib.interp_mac_avg(fields[0], fields[1], fields[2][:, :-1], fields[3], X, h, kind=kind, backend=backend)
+    bad = fields[2].copy()
+    bad[3, 4] = np.nan
+    with pytest.raises(LampreyError, match="non-finite"):
+        ib.interp_mac_avg(fields[0], fields[1], bad, fields[3], np.array([[4.2 * h, 3.3 * h]]), h, kind=kind,
+                          backend=backend)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("kind", KINDS)
 def test_periodic_wrap(kind, backend):
     """A point at x = Lx − 0.3h and at x = −0.3h (and shifted by ±Ly in y) spreads identically."""
     ny, nx, h = 16, 20, 0.5
