@@ -20,6 +20,10 @@ cdef extern from "fluid_c.h":
                             int zero_force, double *umax_out, double *vmax_out, int *finite_out) nogil
     void fluid_spectral_solve(int ny, int nk, double *uh, double *vh, const double *ax,
                               const double *ay, double idt, double hnu) nogil
+    void fluid_spectral_factors(int ny, int nk, const double *ax, const double *ay, double idt,
+                                double hnu, double *S, double *Q) nogil
+    void fluid_spectral_solve_cached(int ny, int nk, double *uh, double *vh, const double *ax,
+                                     const double *ay, const double *S, const double *Q) nogil
 
 
 def rowbuf_size(Py_ssize_t nx):
@@ -70,3 +74,27 @@ def spectral_solve(double complex[:, ::1] uh, double complex[:, ::1] vh,
     with nogil:
         fluid_spectral_solve(ny, nk, <double *> &uh[0, 0], <double *> &vh[0, 0], <const double *> &ax[0],
                              <const double *> &ay[0], idt, hnu)
+
+
+def spectral_factors(double complex[::1] ax, double complex[::1] ay, double idt, double hnu,
+                     double[:, ::1] S, double[:, ::1] Q):
+    """Fill S = 1/(1/dt + (nu/2) l) and Q = S/l (0 at l = 0), l = |ax|^2 + |ay|^2, shape (ny, nk)."""
+    cdef int ny = ay.shape[0], nk = ax.shape[0]
+    if S.shape[0] != ny or S.shape[1] != nk or Q.shape[0] != ny or Q.shape[1] != nk:
+        raise ValueError("spectral_factors: S and Q must have shape (len(ay), len(ax))")
+    with nogil:
+        fluid_spectral_factors(ny, nk, <const double *> &ax[0], <const double *> &ay[0], idt, hnu, &S[0, 0],
+                               &Q[0, 0])
+
+
+def spectral_solve_cached(double complex[:, ::1] uh, double complex[:, ::1] vh,
+                          double complex[::1] ax, double complex[::1] ay,
+                          double[:, ::1] S, double[:, ::1] Q):
+    """spectral_solve with the factors of spectral_factors (no divisions; same result to round-off)."""
+    cdef int ny = uh.shape[0], nk = uh.shape[1]
+    if (vh.shape[0] != ny or vh.shape[1] != nk or ax.shape[0] != nk or ay.shape[0] != ny
+            or S.shape[0] != ny or S.shape[1] != nk or Q.shape[0] != ny or Q.shape[1] != nk):
+        raise ValueError("spectral_solve_cached: shapes disagree")
+    with nogil:
+        fluid_spectral_solve_cached(ny, nk, <double *> &uh[0, 0], <double *> &vh[0, 0], <const double *> &ax[0],
+                                    <const double *> &ay[0], &S[0, 0], &Q[0, 0])

@@ -239,6 +239,37 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
     }
 }
 
+/* In place on the rfft2 coefficients (interleaved re, im; shape (ny, nk)):
+ * u_hat <- P[R_hat / (1/dt - (nu/2) L)], the Crank-Nicolson Helmholtz solve followed by the
+ * exact MAC projection. ax (nk complex), ay (ny complex): symbols (exp(i k h) - 1)/h. */
+void fluid_spectral_solve(int ny, int nk, double *restrict uh, double *restrict vh,
+                          const double *restrict ax, const double *restrict ay,
+                          double idt, double hnu)
+{
+    int j, k;
+    for (j = 0; j < ny; j++) {
+        const double br = ay[2 * j], bi = ay[2 * j + 1];
+        const double ly = br * br + bi * bi;
+        double *ur = uh + (size_t)2 * j * nk, *vr = vh + (size_t)2 * j * nk;
+        for (k = 0; k < nk; k++) {
+            const double ar = ax[2 * k], ai = ax[2 * k + 1];
+            const double l = ar * ar + ai * ai + ly; /* -L >= 0 */
+            const double s = 1.0 / (idt + hnu * l);
+            const double il = 1.0 / (l + (l == 0.0 ? 1.0 : 0.0)); /* l = 0 only at k = 0, where d = 0 */
+            const double xr = ur[2 * k], xi = ur[2 * k + 1];
+            const double yr = vr[2 * k], yi = vr[2 * k + 1];
+            /* d = a x + b y ; phi = -d s / l ; new = s x + conj(a) phi */
+            const double dr = ar * xr - ai * xi + br * yr - bi * yi;
+            const double di = ar * xi + ai * xr + br * yi + bi * yr;
+            const double pr = -dr * s * il, pi = -di * s * il;
+            ur[2 * k] = s * xr + ar * pr + ai * pi;
+            ur[2 * k + 1] = s * xi + ar * pi - ai * pr;
+            vr[2 * k] = s * yr + br * pr + bi * pi;
+            vr[2 * k + 1] = s * yi + br * pi - bi * pr;
+        }
+    }
+}
+
 #define RHS_ARGS int ny, int nx, const double *restrict u, const double *restrict v, \
     double *nuh, double *nvh, double *restrict fu, double *restrict fv, double *restrict ru, \
     double *restrict rv, double *restrict buf, double h, double dt, double nu, double inv_rho, \
@@ -258,69 +289,8 @@ static int have_avx2_fma(void)
     }
     return have;
 }
-#endif
 
-__attribute__((noinline)) static void explicit_rhs_default(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
-
-#if DISPATCH_AVX2
-__attribute__((target("avx2,fma"), noinline)) static void explicit_rhs_avx2(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
-#endif
-
-void fluid_explicit_rhs(RHS_ARGS)
-{
-#if DISPATCH_AVX2
-    if (have_avx2_fma()) {
-        explicit_rhs_avx2(RHS_CALL);
-        return;
-    }
-#endif
-    explicit_rhs_default(RHS_CALL);
-}
-
-/* In place on the rfft2 coefficients (interleaved re, im; shape (ny, nk)):
- * u_hat <- P[R_hat / (1/dt - (nu/2) L)], the Crank-Nicolson Helmholtz solve followed by the
- * exact MAC projection. ax (nk complex), ay (ny complex): symbols (exp(i k h) - 1)/h.
- * With l = |ax|^2 + |ay|^2 = -L >= 0, s = 1/(1/dt + hnu l) and q = s/l (0 at l = 0, only
- * k = 0, where the divergence d is 0): new = s x - conj(a) q d, d = a·x. One division per
- * coefficient (q; s = q l), computed on the fly: reading precomputed s, q tables cost more
- * memory traffic than the division. */
-static inline __attribute__((always_inline)) void spectral_body(int ny, int nk, double *restrict uh,
-                                                                double *restrict vh, const double *restrict ax,
-                                                                const double *restrict ay, double idt, double hnu)
-{
-    const double dt = 1.0 / idt;
-    for (int j = 0; j < ny; j++) {
-        const double br = ay[2 * j], bi = ay[2 * j + 1];
-        const double ly = br * br + bi * bi;
-        double *restrict ur = uh + (size_t)2 * j * nk, *restrict vr = vh + (size_t)2 * j * nk;
-        for (int k = 0; k < nk; k++) {
-            const double ar = ax[2 * k], ai = ax[2 * k + 1];
-            const double l = ar * ar + ai * ai + ly;
-            const double q = 1.0 / ((idt + hnu * l) * (l + (l == 0.0 ? 1.0 : 0.0)));
-            const double sv = l > 0.0 ? q * l : dt;
-            const double xr = ur[2 * k], xi = ur[2 * k + 1];
-            const double yr = vr[2 * k], yi = vr[2 * k + 1];
-            const double pr = -q * (ar * xr - ai * xi + br * yr - bi * yi);
-            const double pi = -q * (ar * xi + ai * xr + br * yi + bi * yr);
-            ur[2 * k] = sv * xr + ar * pr + ai * pi;
-            ur[2 * k + 1] = sv * xi + ar * pi - ai * pr;
-            vr[2 * k] = sv * yr + br * pr + bi * pi;
-            vr[2 * k + 1] = sv * yi + br * pi - bi * pr;
-        }
-    }
-}
-
-#define SP_ARGS int ny, int nk, double *restrict uh, double *restrict vh, const double *restrict ax, \
-    const double *restrict ay, double idt, double hnu
-#define SP_CALL ny, nk, uh, vh, ax, ay, idt, hnu
-
-__attribute__((noinline)) static void spectral_default(SP_ARGS) { spectral_body(SP_CALL); }
-#if DISPATCH_AVX2
-__attribute__((target("avx2,fma"), noinline)) static void spectral_avx2(SP_ARGS) { spectral_body(SP_CALL); }
-/* 512-bit vectors: the divisions are what this loop waits on (measured ~25% faster than AVX2) */
-__attribute__((target("avx512f,avx512dq,avx512vl,avx2,fma,prefer-vector-width=512"), noinline))
-static void spectral_avx512(SP_ARGS) { spectral_body(SP_CALL); }
-
+/* Whether this CPU runs the AVX-512 versions (checked once). */
 static int have_avx512(void)
 {
     static int have = -1;
@@ -331,19 +301,97 @@ static int have_avx512(void)
     }
     return have;
 }
+#define AVX512_TARGET target("avx512f,avx512dq,avx512vl,avx2,fma,prefer-vector-width=512")
 #endif
 
-void fluid_spectral_solve(SP_ARGS)
+__attribute__((noinline)) static void explicit_rhs_default(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
+
+#if DISPATCH_AVX2
+__attribute__((target("avx2,fma"), noinline)) static void explicit_rhs_avx2(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
+__attribute__((AVX512_TARGET, noinline)) static void explicit_rhs_avx512(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
+#endif
+
+void fluid_explicit_rhs(RHS_ARGS)
 {
 #if DISPATCH_AVX2
     if (have_avx512()) {
-        spectral_avx512(SP_CALL);
+        explicit_rhs_avx512(RHS_CALL);
         return;
     }
     if (have_avx2_fma()) {
-        spectral_avx2(SP_CALL);
+        explicit_rhs_avx2(RHS_CALL);
         return;
     }
 #endif
-    spectral_default(SP_CALL);
+    explicit_rhs_default(RHS_CALL);
+}
+
+/* The same solve with the real factors precomputed for one dt:
+ * S[j, k] = 1 / (1/dt + (nu/2) l), Q[j, k] = S / l (0 at l = 0), l = |ax_k|^2 + |ay_j|^2. */
+void fluid_spectral_factors(int ny, int nk, const double *restrict ax, const double *restrict ay,
+                            double idt, double hnu, double *restrict S, double *restrict Q)
+{
+    for (int j = 0; j < ny; j++) {
+        const double ly = ay[2 * j] * ay[2 * j] + ay[2 * j + 1] * ay[2 * j + 1];
+        for (int k = 0; k < nk; k++) {
+            const double l = ax[2 * k] * ax[2 * k] + ax[2 * k + 1] * ax[2 * k + 1] + ly;
+            const double sv = 1.0 / (idt + hnu * l);
+            S[(size_t)j * nk + k] = sv;
+            Q[(size_t)j * nk + k] = l > 0.0 ? sv / l : 0.0;
+        }
+    }
+}
+
+static inline __attribute__((always_inline)) void spectral_cached_body(
+    int ny, int nk, double *restrict uh, double *restrict vh, const double *restrict ax,
+    const double *restrict ay, const double *restrict S, const double *restrict Q)
+{
+    for (int j = 0; j < ny; j++) {
+        const double br = ay[2 * j], bi = ay[2 * j + 1];
+        double *restrict ur = uh + (size_t)2 * j * nk, *restrict vr = vh + (size_t)2 * j * nk;
+        const double *restrict Sr = S + (size_t)j * nk, *restrict Qr = Q + (size_t)j * nk;
+        for (int k = 0; k < nk; k++) {
+            const double ar = ax[2 * k], ai = ax[2 * k + 1];
+            const double s = Sr[k], q = Qr[k];
+            const double xr = ur[2 * k], xi = ur[2 * k + 1];
+            const double yr = vr[2 * k], yi = vr[2 * k + 1];
+            const double pr = -q * (ar * xr - ai * xi + br * yr - bi * yi);
+            const double pi = -q * (ar * xi + ai * xr + br * yi + bi * yr);
+            ur[2 * k] = s * xr + ar * pr + ai * pi;
+            ur[2 * k + 1] = s * xi + ar * pi - ai * pr;
+            vr[2 * k] = s * yr + br * pr + bi * pi;
+            vr[2 * k + 1] = s * yi + br * pi - bi * pr;
+        }
+    }
+}
+
+#define SP_ARGS int ny, int nk, double *restrict uh, double *restrict vh, const double *restrict ax, \
+    const double *restrict ay, const double *restrict S, const double *restrict Q
+#define SP_CALL ny, nk, uh, vh, ax, ay, S, Q
+
+__attribute__((noinline)) static void spectral_cached_default(SP_ARGS) { spectral_cached_body(SP_CALL); }
+#if DISPATCH_AVX2
+__attribute__((target("avx2,fma"), noinline)) static void spectral_cached_avx2(SP_ARGS)
+{
+    spectral_cached_body(SP_CALL);
+}
+__attribute__((AVX512_TARGET, noinline)) static void spectral_cached_avx512(SP_ARGS)
+{
+    spectral_cached_body(SP_CALL);
+}
+#endif
+
+void fluid_spectral_solve_cached(SP_ARGS)
+{
+#if DISPATCH_AVX2
+    if (have_avx512()) {
+        spectral_cached_avx512(SP_CALL);
+        return;
+    }
+    if (have_avx2_fma()) {
+        spectral_cached_avx2(SP_CALL);
+        return;
+    }
+#endif
+    spectral_cached_default(SP_CALL);
 }

@@ -6,4 +6,8 @@ void fluid_explicit_rhs(int ny, int nx, const double *u, const double *v, double
                         int zero_force, double *umax_out, double *vmax_out, int *finite_out);
 void fluid_spectral_solve(int ny, int nk, double *uh, double *vh, const double *ax,
                           const double *ay, double idt, double hnu);
+void fluid_spectral_factors(int ny, int nk, const double *ax, const double *ay, double idt,
+                            double hnu, double *S, double *Q);
+void fluid_spectral_solve_cached(int ny, int nk, double *uh, double *vh, const double *ax,
+                                 const double *ay, const double *S, const double *Q);
 #endif

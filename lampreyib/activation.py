@@ -207,11 +207,31 @@ class MuscleDrive:
         self.bank = MuscleBank(max(self.n_active, 1), code, params)
         self._T = np.zeros(st.n_links)
         self._u = np.zeros(self.n_active)
+        # the terms of ActivationWave.phase and .onset that do not depend on t, per active muscle
+        # (the same expressions, so the stimulus is the same to the bit, at a fraction of the cost)
+        w = self.wave
+        self._delay = (self._s_a - w.s0) / w.speed
+        self._lag = self._side_a * w.lag
+        self._onset0 = w.t0 + self._delay + (self._side_a * w.lag + 0) * w.period
+        self._passive_a = self._s_a < w.passive * w.length
 
     def stimulus(self, t):
-        """(n_active,) 0/1 stimulus of the active muscles at time t."""
+        """(n_active,) 0/1 stimulus of the active muscles at time t (ActivationWave.stimulus of
+        each muscle's arclength and side)."""
+        if not (isinstance(t, (int, float, np.floating, np.integer)) and math.isfinite(t)):
+            raise LampreyError(f"stimulus: t = {t!r}; expected a finite time")
+        w = self.wave
+        x = (t - w.t0 - self._delay) / w.period - self._lag
+        on = (x - np.floor(x)) < w.duty
+        on &= ~self._passive_a
+        on &= ~(t < self._onset0)
+        self._u[...] = on
+        return self._u
+
+    def stimulus_reference(self, t):
+        """The same as :meth:`stimulus`, from ActivationWave.stimulus side by side (for tests)."""
         left = self._side_a == LEFT
-        u = self._u
+        u = np.zeros(self.n_active)
         u[left] = self.wave.stimulus(t, self._s_a[left], LEFT)
         u[~left] = self.wave.stimulus(t, self._s_a[~left], RIGHT)
         return u

@@ -273,6 +273,7 @@ class FluidSolver:
         self._ru = np.zeros(shp)
         self._rv = np.zeros(shp)
         self._rowbuf = np.zeros(9 * (grid.nx + 4))
+        self._factors_dt = None  # dt of the cached spectral factors
         self.dt_old = 0.0  # 0: no previous advection term (first step is forward Euler)
         self.t = 0.0
         self.nstep = 0
@@ -393,7 +394,15 @@ class FluidSolver:
         uh = sfft.rfft2(self._ru, workers=1)
         vh = sfft.rfft2(self._rv, workers=1)
         if self.backend == "cython":
-            _fluid.spectral_solve(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
+            if self._factors_dt != dt:
+                nk = g.nx // 2 + 1
+                self._S = np.empty((g.ny, nk))
+                self._Q = np.empty((g.ny, nk))
+                _fluid.spectral_factors(g.ax, g.ay, 1.0 / dt, 0.5 * self.nu, self._S, self._Q)
+                self._factors_dt = dt
+            # the real factors precomputed per dt: in the step the divisions of the on-the-fly
+            # solve (_fluid.spectral_solve) cost more than reading the tables (0.27 vs 0.15 ms)
+            _fluid.spectral_solve_cached(uh, vh, g.ax, g.ay, self._S, self._Q)
         else:
             uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
         self.u = _irfft2(uh, g.nx)

@@ -229,6 +229,18 @@ def test_drive_steps(body):
     assert on.sum() > 0 and np.all(on[:38] == 0)
 
 
+def test_drive_stimulus_matches_wave(body):
+    """The drive's precomputed stimulus is ActivationWave.stimulus of each muscle, to the bit,
+    over two periods (onset included) and with a shifted wave start."""
+    for wave in (A.DEFAULT_WAVE, A.ActivationWave(t0=0.3, vact=0.87, duty=0.4)):
+        d = A.MuscleDrive(body, "VLWσ", wave=wave)
+        for t in np.linspace(0.0, 2.0, 801):
+            assert np.array_equal(d.stimulus(float(t)), d.stimulus_reference(float(t)))
+        assert d.stimulus(1.3).sum() > 0
+    with pytest.raises(LampreyError, match="finite"):
+        d.stimulus(float("nan"))
+
+
 # ----------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize("kw, word", [
     ({"E": -1.0}, "E"),

@@ -157,9 +157,16 @@ def test_kernels_individually_match_reference(nx, ny):
     uh = sfft.rfft2(ru)
     vh = sfft.rfft2(rv)
     a, b = fluid.spectral_solve_numpy(uh, vh, g.ax, g.ay, 100.0, 0.05)
+    uc, vc = uh.copy(), vh.copy()
     _fluid.spectral_solve(uh, vh, g.ax, g.ay, 100.0, 0.05)
     assert np.abs(uh - a).max() < 1e-13 * np.abs(a).max()
     assert np.abs(vh - b).max() < 1e-13 * np.abs(b).max()
+    S = np.empty(uc.shape)
+    Q = np.empty(uc.shape)
+    _fluid.spectral_factors(g.ax, g.ay, 100.0, 0.05, S, Q)
+    _fluid.spectral_solve_cached(uc, vc, g.ax, g.ay, S, Q)
+    assert np.abs(uc - a).max() < 1e-13 * np.abs(a).max()
+    assert np.abs(vc - b).max() < 1e-13 * np.abs(b).max()
 
 
 def test_nonfinite_velocity_flagged():
