@@ -65,5 +65,16 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
            "wavelength_L": k["wavelength_L"], "wave_speed_Ls": k["wave_speed_Ls"], "phase_lag": k["phase_lag"],
            "CoT": P / (U * mass) * en.ERG_TO_MJ, "CP": P / p_drag, "P_erg_s": P, "omega": omega,
            "W_pos": float(dWp), "W_neg": float(dWn),
+           **_raw_split(energy, i0, i1, omega, dur, U, mass),
            "sim_time_s": run.provenance.get("sim_time_s", t_end), "wall_s": run.provenance.get("wall_s")}
     return out
+
+
+def _raw_split(energy, i0, i1, omega, dur, U, mass):
+    """W_pos_raw, W_neg_raw (the work split at the raw link rate of each step, see
+    :meth:`lampreyib.swimmer.Swimmer._forces`) and the CoT they give, where the run has them."""
+    if "W_pos_raw" not in energy:
+        return {}
+    wp = float(np.sum(energy["W_pos_raw"][i1] - energy["W_pos_raw"][i0]))
+    wn = float(np.sum(energy["W_neg_raw"][i1] - energy["W_neg_raw"][i0]))
+    return {"W_pos_raw": wp, "W_neg_raw": wn, "CoT_raw": (wp + omega * abs(wn)) / dur / (U * mass) * en.ERG_TO_MJ}

@@ -238,6 +238,9 @@ def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=Non
     e = run["energy"]
     g["energy"] = {"t": e["t"], "com": e["com"], "W_pos": e["W_pos"].sum(axis=1), "W_neg": e["W_neg"].sum(axis=1),
                    "kinetic": e["kinetic"], "elastic": e["elastic"], "muscle_power": e["muscle_power"]}
+    for k in ("W_pos_raw", "W_neg_raw"):  # totals already (runs of lampreyib before 2026-12-14 lack them)
+        if k in e:
+            g["energy"][k] = e[k]
     m = run["muscle"]
     sel = np.ones(m["t"].shape, bool) if muscle_window is None else \
         (m["t"] >= muscle_window[0] - 1e-9) & (m["t"] <= muscle_window[1] + 1e-9)

@@ -15,7 +15,9 @@
    the interpolated velocity.
 
 The work of every segment, −F_i·dL_i/dt, is integrated every step into cumulative positive
-and negative parts (exact energetics at any output rate). The swimmer implements the model
+and negative parts (exact energetics at any output rate), the sign split taken at the length
+rate the muscles see (smoothed and filtered, see :class:`lampreyib.config.NumericsConfig`); the
+split at the raw per-step rate is recorded too (``W_pos_raw``, ``W_neg_raw``). The swimmer implements the model
 protocol of :mod:`lampreyib.simulation` (step, state_dict/load_state, outputs).
 """
 from __future__ import annotations
@@ -31,6 +33,10 @@ from .errors import LampreyError
 from .fluid import FluidSolver, Grid
 from .ibsolver import IBIntegrator, stiffness_dt_limit
 from .muscle import TABLE1
+
+
+#: the swimmer's own arrays saved in its state (beside the integrator's and the muscles')
+_STATE_ARRAYS = ("force", "dLdt", "W_pos", "W_neg", "W_pos_raw", "W_neg_raw", "_Vm", "_Lm", "_u")
 
 
 class Swimmer:
@@ -111,7 +117,9 @@ class Swimmer:
         self.force = np.zeros(n)        # muscle force at the last step, dyn per unit depth
         self.dLdt = np.zeros(n)         # dimensional link rate at the last step, cm/s
         self.W_pos = np.zeros(n)        # cumulative positive work per segment, erg per unit depth
-        self.W_neg = np.zeros(n)
+        self.W_neg = np.zeros(n)        # (split by sign at the length rate the muscles see)
+        self.W_pos_raw = np.zeros(n)    # the same split at the raw link rate of each step
+        self.W_neg_raw = np.zeros(n)
 
     # -- the physics of one step ---------------------------------------------------------
     def _forces(self, t, X, V):
@@ -128,9 +136,18 @@ class Swimmer:
             Pc = Pc * min(1.0, t / self.ramp)
         self.force[:] = d.muscle_force(Pc)
         np.multiply(V_rel, self.L0, out=self.dLdt)
-        p = -self.force * self.dLdt * self.dt
+        # Work W = −∫ F dL/dt dt per segment, split into its positive and negative parts at each
+        # step. The split is taken at the rate the muscles see (smoothed along the side and
+        # low-passed, as their force-velocity term sees it): the raw rate of a link a fifth of a
+        # cell long carries grid-scale jitter, which cancels in the net work but adds to both
+        # parts. The raw split is kept beside it (W_pos_raw, W_neg_raw); the net work is the same.
+        fdt = self.force * self.dt
+        p = -fdt * (self._Vm * self.L0)
         self.W_pos += np.maximum(p, 0.0)
         self.W_neg += np.minimum(p, 0.0)
+        p = -fdt * self.dLdt
+        self.W_pos_raw += np.maximum(p, 0.0)
+        self.W_neg_raw += np.minimum(p, 0.0)
         T = d.link_tension(Pc)
         if self.beta > 0:
             T = T + self._cK * self.ib.structure.link_rates(X, V)
@@ -151,7 +168,7 @@ class Swimmer:
     def state_dict(self):
         d = {"ib__" + k: v for k, v in self.ib.state_dict().items()}
         d["muscle_state"] = self.bank.state.copy()
-        for k in ("force", "dLdt", "W_pos", "W_neg", "_Vm", "_Lm", "_u"):
+        for k in _STATE_ARRAYS:
             d[k.lstrip("_")] = getattr(self, k).copy()
         return d
 
@@ -161,7 +178,11 @@ class Swimmer:
         if ms.shape != self.bank.state.shape:
             raise LampreyError(f"saved muscle state has shape {ms.shape}, this swimmer {self.bank.state.shape}")
         self.bank.state[...] = ms
-        for k in ("force", "dLdt", "W_pos", "W_neg", "_Vm", "_Lm", "_u"):
+        missing = [k.lstrip("_") for k in _STATE_ARRAYS if k.lstrip("_") not in d]
+        if missing:
+            raise LampreyError(f"the saved state lacks {', '.join(missing)} (written by an older lampreyib?); "
+                               "start the run again")
+        for k in _STATE_ARRAYS:
             getattr(self, k)[...] = d[k.lstrip("_")]
 
     # -- outputs -------------------------------------------------------------------------
@@ -195,6 +216,7 @@ class Swimmer:
         s = self.ib.structure
         com = self.body.centre_of_mass(self.ib.X)
         return {"W_pos": self.W_pos.copy(), "W_neg": self.W_neg.copy(), "com": com,
+                "W_pos_raw": np.float64(self.W_pos_raw.sum()), "W_neg_raw": np.float64(self.W_neg_raw.sum()),
                 "kinetic": np.float64(self.ib.fluid.kinetic_energy()),
                 "elastic": np.float64(s.elastic_energy(self.ib.X)),
                 "muscle_power": np.float64(-np.dot(self.force, self.dLdt))}

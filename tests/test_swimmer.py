@@ -148,10 +148,32 @@ def test_compact_run_analyses_like_the_full_one(tmp_path):
     store.compact(tmp_path / "full", tmp_path / "compact")
     a = analyze(tmp_path / "full", skip_cycles=0)
     b = analyze(tmp_path / "compact", skip_cycles=0)
-    for k in ("U_Ls", "CoT", "CP", "W_pos", "W_neg", "Re"):
+    for k in ("U_Ls", "CoT", "CP", "W_pos", "W_neg", "Re", "W_pos_raw", "W_neg_raw", "CoT_raw"):
         assert b[k] == pytest.approx(a[k], rel=1e-9), k
     for k in ("A_L", "St"):
         assert b[k] == pytest.approx(a[k], rel=0.02), k
     run = store.Run(tmp_path / "compact")
     assert run["nodes"]["X"].shape[1] == 161 and run["muscle"]["Pc"].shape[1] == sum(1 for _ in range(0, 564, 2))
     assert run.provenance["compacted_from"].endswith("full")
+
+
+@pytest.mark.parametrize("filtered", [True, False])
+def test_work_split_at_the_rate_the_muscles_see(filtered):
+    """The work is split by sign at the rate the muscles see; the raw per-step split is kept
+    beside it. Without smoothing and filter the two are the same to the bit; with them the net
+    work agrees within 5% (the filter's 10-ms lag and the along-side smoothing move a little
+    of it) and the split at the smoothed rate is smaller in both parts (less jitter)."""
+    cfg = small("VLWσ", t_end=0.6)
+    if not filtered:
+        cfg.numerics.muscle_rate_filter_s = 0.0
+        cfg.numerics.muscle_rate_smooth_h = 0.0
+    sw = Swimmer(cfg)
+    while sw.t < 0.6 - 0.5 * sw.dt:
+        sw.step()
+    wp, wn, rp, rn = (getattr(sw, k).sum() for k in ("W_pos", "W_neg", "W_pos_raw", "W_neg_raw"))
+    assert wp > 0 and wn < 0
+    if not filtered:
+        assert np.array_equal(sw.W_pos, sw.W_pos_raw) and np.array_equal(sw.W_neg, sw.W_neg_raw)
+    else:
+        assert (wp + wn) == pytest.approx(rp + rn, rel=0.05)
+        assert wp < rp and wn > rn
