@@ -8,70 +8,31 @@ dtypes, contiguity and finiteness. Each Lagrangian point touches W×W grid cells
 the 4-point kernels, 3 for the 3-point kernel), so the cost is O(W²·N), independent of the
 grid size. The grid is periodic in both directions.
 
+Every kernel works from a stencil: per point and direction the first cell of its support,
+wrapped into the grid, and the W weights of the delta function (ext/ib_c.c computes them for
+all points in one vectorised pass). The IB step computes the stencil of X^{n+½} once and uses
+it for the spreading and for the corrector's interpolation (mac_stencil and the *_stencil
+kernels); spread_mac, interp_mac, interp_mac_avg, spread and interp build their own.
+
 Kind codes: 0 = 'peskin4', 1 = 'cosine4', 2 = 'peskin3'.
 """
-from libc.math cimport sqrt, sin, cos, M_PI
+from libc.stdint cimport int64_t
+
+cdef extern from *:
+    """
+    #include <stddef.h>
+    #include <stdint.h>
+    void ib_stencil(ptrdiff_t n, const double *X, ptrdiff_t stride, double x0, double inv_h, int kind,
+                    int64_t m, int64_t *i0, double *w);
+    """
+    void ib_stencil(Py_ssize_t n, const double *X, Py_ssize_t stride, double x0, double inv_h, int kind,
+                    int64_t m, int64_t *i0, double *w) nogil
 
 
 cdef inline int _support(int kind) noexcept nogil:
     if kind == 2:
         return 3
     return 4
-
-
-cdef inline long _ifloor(double s) noexcept nogil:
-    """floor(s) as an integer without a libm call (truncation, corrected for negative s)."""
-    cdef long i = <long>s
-    if s < <double>i:
-        i -= 1
-    return i
-
-
-cdef inline long _weights(double s, int kind, double* w) noexcept nogil:
-    """Fill w[0..W-1] with φ(s − (i0 + k)) and return the first cell index i0 (not wrapped).
-
-    s is the point's position in grid units relative to the field origin.
-    """
-    cdef long i0
-    cdef double r, q, a, c, sn
-    if kind == 2:
-        # 3-point kernel: cells i0, i0+1, i0+2 at distances r, r-1, r-2 with r in [0.5, 1.5)
-        i0 = _ifloor(s - 0.5)
-        r = s - <double>i0
-        q = r - 1.0
-        w[1] = (1.0 + sqrt(1.0 - 3.0 * q * q)) / 3.0
-        w[0] = (5.0 - 3.0 * r - sqrt(-2.0 + 6.0 * r - 3.0 * r * r)) / 6.0
-        a = 2.0 - r
-        w[2] = (5.0 - 3.0 * a - sqrt(-2.0 + 6.0 * a - 3.0 * a * a)) / 6.0
-        return i0
-    i0 = _ifloor(s)
-    r = s - <double>i0          # in [0, 1): distances to cells i0-1..i0+2 are 1+r, r, 1-r, 2-r
-    if kind == 0:
-        # Peskin 4-point: all four weights share the same square root (Peskin 2002, Eq. 6.27)
-        q = sqrt(1.0 + 4.0 * r - 4.0 * r * r)
-        w[0] = (3.0 - 2.0 * r - q) * 0.125
-        w[1] = (3.0 - 2.0 * r + q) * 0.125
-        w[2] = (1.0 + 2.0 * r + q) * 0.125
-        w[3] = (1.0 + 2.0 * r - q) * 0.125
-    else:
-        # cosine 4-point: φ(r) = (1 + cos(πr/2))/4
-        c = cos(0.5 * M_PI * r)
-        sn = sin(0.5 * M_PI * r)
-        w[0] = (1.0 - sn) * 0.25
-        w[1] = (1.0 + c) * 0.25
-        w[2] = (1.0 + sn) * 0.25
-        w[3] = (1.0 - c) * 0.25
-    return i0 - 1
-
-
-cdef inline long _wrap(long i, long n) noexcept nogil:
-    # the common case (point inside the periodic box) avoids the costly integer division
-    if 0 <= i < n:
-        return i
-    i = i % n
-    if i < 0:
-        i += n
-    return i
 
 
 cdef inline void _columns(long* ii, long i0, long nx, int W) noexcept nogil:
@@ -144,106 +105,155 @@ cdef inline double _interp_point(const double* base, long nx, long i0, long j0, 
     return acc
 
 
-cdef void _spread_c(const double[:, ::1] X, const double[:] F, double[:, ::1] out,
-                    double h, double x0, double y0, int kind) noexcept nogil:
-    cdef Py_ssize_t n, N = X.shape[0]
+# ---------------------------------------------------------------------------------------------
+# stencils computed once for many points (ext/ib_c.c, vectorised) and used by several kernels:
+# the IB step spreads at X^{n+1/2} and interpolates there again in its corrector
+# ---------------------------------------------------------------------------------------------
+cdef void _stencil_xy(const double[:, ::1] X, double h, double x0, double y0, int kind, long ny, long nx,
+                      int64_t[:, ::1] idx, double[:, :, ::1] w, int row) noexcept nogil:
+    """Rows `row` (x, wrapped into nx) and `row` + 1 (y, into ny) of a stencil, field origin (x0, y0)."""
+    cdef Py_ssize_t N = X.shape[0]
+    if N == 0:
+        return
+    ib_stencil(N, &X[0, 0], 2, x0, 1.0 / h, kind, nx, &idx[row, 0], &w[row, 0, 0])
+    ib_stencil(N, &X[0, 1], 2, y0, 1.0 / h, kind, ny, &idx[row + 1, 0], &w[row + 1, 0, 0])
+
+
+def mac_stencil(const double[:, ::1] X, double h, int kind, long ny, long nx,
+                int64_t[:, ::1] idx, double[:, :, ::1] w):
+    """The MAC stencils of the points X (N, 2): idx (4, N) first cells, wrapped into the grid,
+    and w (4, N, 4) weights (the 4th is 0 for the 3-point kernel), for u in x, u in y, v in x,
+    v in y (u at (i h, (j+½) h), v at ((i+½) h, j h))."""
+    cdef Py_ssize_t N = X.shape[0]
+    if idx.shape[0] != 4 or idx.shape[1] != N or w.shape[0] != 4 or w.shape[1] != N or w.shape[2] != 4:
+        raise ValueError("mac_stencil: idx must be (4, N) and w (4, N, 4)")
+    with nogil:
+        _stencil_xy(X, h, 0.0, 0.5 * h, kind, ny, nx, idx, w, 0)
+        _stencil_xy(X, h, 0.5 * h, 0.0, kind, ny, nx, idx, w, 2)
+
+
+cdef void _spread_st(const int64_t[:, ::1] idx, const double[:, :, ::1] w, int cx, const double[:] F,
+                     double[:, ::1] out, double scale, int W) noexcept nogil:
+    cdef Py_ssize_t n, N = idx.shape[1]
     cdef long ny = out.shape[0], nx = out.shape[1]
-    cdef double wx[4]
-    cdef double wy[4]
-    cdef long i0, j0
-    cdef double inv_h = 1.0 / h, scale = 1.0 / (h * h)
     cdef double* base = &out[0, 0]
     for n in range(N):
-        i0 = _wrap(_weights((X[n, 0] - x0) * inv_h, kind, wx), nx)
-        j0 = _wrap(_weights((X[n, 1] - y0) * inv_h, kind, wy), ny)
-        # constant loop bounds let the compiler unroll the W×W stencil
-        if kind == 2:
-            _spread_point(base, nx, i0, j0, ny, wx, wy, F[n] * scale, 3)
+        if W == 3:
+            _spread_point(base, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0],
+                          F[n] * scale, 3)
         else:
-            _spread_point(base, nx, i0, j0, ny, wx, wy, F[n] * scale, 4)
+            _spread_point(base, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0],
+                          F[n] * scale, 4)
 
 
-cdef void _interp_c(const double[:, ::1] field, const double[:, ::1] X, double[:] U,
-                    double h, double x0, double y0, int kind) noexcept nogil:
-    cdef Py_ssize_t n, N = X.shape[0]
-    cdef long ny = field.shape[0], nx = field.shape[1]
-    cdef double wx[4]
-    cdef double wy[4]
-    cdef long i0, j0
-    cdef double inv_h = 1.0 / h
-    cdef const double* base = &field[0, 0]
+def spread_mac_stencil(const int64_t[:, ::1] idx, const double[:, :, ::1] w, const double[:, ::1] F,
+                       double[:, ::1] out_u, double[:, ::1] out_v, double h, int kind):
+    """spread_mac with the stencils of mac_stencil (the same numbers)."""
+    cdef int W = _support(kind)
+    cdef const double[:] Fu = F[:, 0]
+    cdef const double[:] Fv = F[:, 1]
+    cdef double scale = 1.0 / (h * h)
+    with nogil:
+        _spread_st(idx, w, 0, Fu, out_u, scale, W)
+        _spread_st(idx, w, 2, Fv, out_v, scale, W)
+
+
+cdef void _interp_st(const int64_t[:, ::1] idx, const double[:, :, ::1] w, int cx,
+                     const double[:, ::1] f0, const double[:, ::1] f1, double[:] U, int W,
+                     bint two) noexcept nogil:
+    cdef Py_ssize_t n, N = idx.shape[1]
+    cdef long ny = f0.shape[0], nx = f0.shape[1]
+    cdef const double* b0 = &f0[0, 0]
+    cdef const double* b1 = &f1[0, 0]
+    cdef double a, b
     for n in range(N):
-        i0 = _wrap(_weights((X[n, 0] - x0) * inv_h, kind, wx), nx)
-        j0 = _wrap(_weights((X[n, 1] - y0) * inv_h, kind, wy), ny)
-        if kind == 2:
-            U[n] = _interp_point(base, nx, i0, j0, ny, wx, wy, 3)
+        if W == 3:
+            a = _interp_point(b0, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0], 3)
         else:
-            U[n] = _interp_point(base, nx, i0, j0, ny, wx, wy, 4)
+            a = _interp_point(b0, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0], 4)
+        if two:
+            if W == 3:
+                b = _interp_point(b1, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0], 3)
+            else:
+                b = _interp_point(b1, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0], 4)
+            U[n] = (a + b) * 0.5
+        else:
+            U[n] = a
 
 
-def spread(const double[:, ::1] X, const double[::1] F, double[:, ::1] out,
-           double h, double x0, double y0, int kind):
-    """out[j, i] += Σ_n F[n] φ((x_i − X_n)/h) φ((y_j − Y_n)/h) / h², x_i = x0 + i h, y_j = y0 + j h."""
+def interp_mac_stencil(const int64_t[:, ::1] idx, const double[:, :, ::1] w, const double[:, ::1] u,
+                       const double[:, ::1] v, double[:, ::1] U, int kind):
+    """interp_mac with the stencils of mac_stencil (the same numbers)."""
+    cdef int W = _support(kind)
+    cdef double[:] Uu = U[:, 0]
+    cdef double[:] Uv = U[:, 1]
     with nogil:
-        _spread_c(X, F, out, h, x0, y0, kind)
+        _interp_st(idx, w, 0, u, u, Uu, W, False)
+        _interp_st(idx, w, 2, v, v, Uv, W, False)
 
 
-def interp(const double[:, ::1] field, const double[:, ::1] X, double[::1] U,
-           double h, double x0, double y0, int kind):
-    """U[n] = Σ_{i,j} field[j, i] φ((x_i − X_n)/h) φ((y_j − Y_n)/h)."""
+def interp_mac_avg_stencil(const int64_t[:, ::1] idx, const double[:, :, ::1] w, const double[:, ::1] u0,
+                           const double[:, ::1] v0, const double[:, ::1] u1, const double[:, ::1] v1,
+                           double[:, ::1] U, int kind):
+    """interp_mac_avg with the stencils of mac_stencil (the same numbers)."""
+    cdef int W = _support(kind)
+    cdef double[:] Uu = U[:, 0]
+    cdef double[:] Uv = U[:, 1]
     with nogil:
-        _interp_c(field, X, U, h, x0, y0, kind)
+        _interp_st(idx, w, 0, u0, u1, Uu, W, True)
+        _interp_st(idx, w, 2, v0, v1, Uv, W, True)
+
+
+def _new_stencil(Py_ssize_t n):
+    import numpy as np
+
+    return np.empty((4, n), np.int64), np.empty((4, n, 4))
 
 
 def spread_mac(const double[:, ::1] X, const double[:, ::1] F, double[:, ::1] out_u,
                double[:, ::1] out_v, double h, int kind):
     """Both MAC components: F[:,0] onto u at (i h, (j+½)h), F[:,1] onto v at ((i+½)h, j h)."""
-    cdef const double[:] Fu = F[:, 0]
-    cdef const double[:] Fv = F[:, 1]
-    with nogil:
-        _spread_c(X, Fu, out_u, h, 0.0, 0.5 * h, kind)
-        _spread_c(X, Fv, out_v, h, 0.5 * h, 0.0, kind)
+    idx, w = _new_stencil(X.shape[0])
+    mac_stencil(X, h, kind, out_u.shape[0], out_u.shape[1], idx, w)
+    spread_mac_stencil(idx, w, F, out_u, out_v, h, kind)
 
 
 def interp_mac(const double[:, ::1] u, const double[:, ::1] v, const double[:, ::1] X,
                double[:, ::1] U, double h, int kind):
     """Both MAC components into U (N, 2)."""
-    cdef double[:] Uu = U[:, 0]
-    cdef double[:] Uv = U[:, 1]
-    with nogil:
-        _interp_c(u, X, Uu, h, 0.0, 0.5 * h, kind)
-        _interp_c(v, X, Uv, h, 0.5 * h, 0.0, kind)
-
-
-cdef void _interp_avg_c(const double[:, ::1] f0, const double[:, ::1] f1, const double[:, ::1] X,
-                        double[:] U, double h, double x0, double y0, int kind) noexcept nogil:
-    """U[n] = ½ (J f0 + J f1)(X_n): the weights of each point computed once for both fields."""
-    cdef Py_ssize_t n, N = X.shape[0]
-    cdef long ny = f0.shape[0], nx = f0.shape[1]
-    cdef double wx[4]
-    cdef double wy[4]
-    cdef long i0, j0
-    cdef double inv_h = 1.0 / h, a, b
-    cdef const double* base0 = &f0[0, 0]
-    cdef const double* base1 = &f1[0, 0]
-    for n in range(N):
-        i0 = _wrap(_weights((X[n, 0] - x0) * inv_h, kind, wx), nx)
-        j0 = _wrap(_weights((X[n, 1] - y0) * inv_h, kind, wy), ny)
-        if kind == 2:
-            a = _interp_point(base0, nx, i0, j0, ny, wx, wy, 3)
-            b = _interp_point(base1, nx, i0, j0, ny, wx, wy, 3)
-        else:
-            a = _interp_point(base0, nx, i0, j0, ny, wx, wy, 4)
-            b = _interp_point(base1, nx, i0, j0, ny, wx, wy, 4)
-        U[n] = (a + b) * 0.5
+    idx, w = _new_stencil(X.shape[0])
+    mac_stencil(X, h, kind, u.shape[0], u.shape[1], idx, w)
+    interp_mac_stencil(idx, w, u, v, U, kind)
 
 
 def interp_mac_avg(const double[:, ::1] u0, const double[:, ::1] v0, const double[:, ::1] u1,
                    const double[:, ::1] v1, const double[:, ::1] X, double[:, ::1] U, double h, int kind):
     """U = ½ [J(X)(u0, v0) + J(X)(u1, v1)] (N, 2), both MAC components; the same numbers as two
     interp_mac calls summed and halved, with the weights computed once."""
-    cdef double[:] Uu = U[:, 0]
-    cdef double[:] Uv = U[:, 1]
+    idx, w = _new_stencil(X.shape[0])
+    mac_stencil(X, h, kind, u0.shape[0], u0.shape[1], idx, w)
+    interp_mac_avg_stencil(idx, w, u0, v0, u1, v1, U, kind)
+
+
+def spread(const double[:, ::1] X, const double[::1] F, double[:, ::1] out,
+           double h, double x0, double y0, int kind):
+    """out[j, i] += Σ_n F[n] φ((x_i − X_n)/h) φ((y_j − Y_n)/h) / h², x_i = x0 + i h, y_j = y0 + j h."""
+    import numpy as np
+
+    cdef int64_t[:, ::1] idx = np.empty((2, X.shape[0]), np.int64)
+    cdef double[:, :, ::1] w = np.empty((2, X.shape[0], 4))
     with nogil:
-        _interp_avg_c(u0, u1, X, Uu, h, 0.0, 0.5 * h, kind)
-        _interp_avg_c(v0, v1, X, Uv, h, 0.5 * h, 0.0, kind)
+        _stencil_xy(X, h, x0, y0, kind, out.shape[0], out.shape[1], idx, w, 0)
+        _spread_st(idx, w, 0, F, out, 1.0 / (h * h), _support(kind))
+
+
+def interp(const double[:, ::1] field, const double[:, ::1] X, double[::1] U,
+           double h, double x0, double y0, int kind):
+    """U[n] = Σ_{i,j} field[j, i] φ((x_i − X_n)/h) φ((y_j − Y_n)/h)."""
+    import numpy as np
+
+    cdef int64_t[:, ::1] idx = np.empty((2, X.shape[0]), np.int64)
+    cdef double[:, :, ::1] w = np.empty((2, X.shape[0], 4))
+    with nogil:
+        _stencil_xy(X, h, x0, y0, kind, field.shape[0], field.shape[1], idx, w, 0)
+        _interp_st(idx, w, 0, field, field, U, _support(kind), False)

@@ -67,9 +67,10 @@ def run(profile_name="paper", code="VLWσ", steps=400, warmup=50):
     fluid._fluid = kern
     # the integrator calls the compiled kernels directly (lampreyib._ib)
     ibk = types.SimpleNamespace(**{k: getattr(ib._ib, k) for k in dir(ib._ib) if not k.startswith("__")})
-    ibk.interp_mac = T.wrap("interpolation (3 per step)", ib._ib.interp_mac)
-    ibk.interp_mac_avg = T.wrap("interpolation (3 per step)", ib._ib.interp_mac_avg)
-    ibk.spread_mac = T.wrap("spreading", ib._ib.spread_mac)
+    ibk.mac_stencil = T.wrap("delta-function stencils (2 per step)", ib._ib.mac_stencil)
+    ibk.interp_mac_stencil = T.wrap("interpolation (2 per step)", ib._ib.interp_mac_stencil)
+    ibk.interp_mac_avg_stencil = T.wrap("interpolation (2 per step)", ib._ib.interp_mac_avg_stencil)
+    ibk.spread_mac_stencil = T.wrap("spreading", ib._ib.spread_mac_stencil)
     saved.append((ib, "_ib", ib._ib))
     ib._ib = ibk
     patch(structure.Structure, "forces", "link forces")

@@ -114,6 +114,10 @@ class IBIntegrator:
             if structure is not None and self.X.shape[0] != structure.n_nodes:
                 raise LampreyError(f"X has {self.X.shape[0]} nodes but the structure has {structure.n_nodes}")
         shp = self.grid.shape
+        # the delta-function stencils of X^n and X^{n+1/2} (lampreyib._ib.mac_stencil): the one of
+        # X^{n+1/2} serves both the spreading and the corrector's interpolation
+        n = self.X.shape[0]
+        self._st = [(np.empty((4, n), np.int64), np.empty((4, n, 4))) for _ in range(2)]
         self._fu = np.zeros(shp)
         self._fv = np.zeros(shp)
         self._F = np.zeros_like(self.X)
@@ -180,7 +184,9 @@ class IBIntegrator:
             if have_nodes:
                 if self._fast:
                     U0 = np.empty_like(self.X)
-                    ib._ib.interp_mac(u0, v0, self.X, U0, h, self._kcode)
+                    idx, w = self._st[0]
+                    ib._ib.mac_stencil(self.X, h, self._kcode, g.ny, g.nx, idx, w)
+                    ib._ib.interp_mac_stencil(idx, w, u0, v0, U0, self._kcode)
                     if not np.isfinite(U0.sum()):
                         raise LampreyError("the interpolated node velocity is not finite")
                 else:
@@ -196,7 +202,9 @@ class IBIntegrator:
                 if self._fast and Fs.shape == Xh.shape:
                     if not np.isfinite(Fs.sum()):
                         raise LampreyError("the structure forces are not finite")
-                    ib._ib.spread_mac(Xh, Fs, ru, rv, h, self._kcode)
+                    idx, w = self._st[1]
+                    ib._ib.mac_stencil(Xh, h, self._kcode, g.ny, g.nx, idx, w)
+                    ib._ib.spread_mac_stencil(idx, w, Fs, ru, rv, h, self._kcode)
                 else:
                     ib.spread_mac(Xh, Fs, g.shape, h, out_u=ru, out_v=rv, kind=self.kind, backend=self.backend)
             if self.body_force is not None:
@@ -217,7 +225,8 @@ class IBIntegrator:
         if have_nodes:
             if self._fast:
                 Uh = np.empty_like(self.X)
-                ib._ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh, Uh, h, self._kcode)
+                idx, w = self._st[1]   # the stencil of X^{n+1/2}, computed for the spreading
+                ib._ib.interp_mac_avg_stencil(idx, w, u0, v0, fl.u, fl.v, Uh, self._kcode)
             else:
                 try:
                     Uh = ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh, h, kind=self.kind, backend=self.backend)
