@@ -19,7 +19,9 @@ Method (open loop: the kinematics are held fixed)
     - the stimulus is rebuilt from the run's activation wave (:mod:`lampreyib.activation`) and
       checked against the stored ``muscle/stim``;
     - F_i = Fmax·taper_i·Pc_i (times the start-up ramp, if the run had one), and the work of
-      segment i is −F_i·dL_i/dt with the true (unfiltered) rate, as in the swimmer.
+      segment i is −F_i·dL_i/dt with the spline's rate, split by sign at every step. The
+      spline through the samples carries none of the grid-scale jitter of the body's raw rate,
+      so this split is close to the swimmer's, which is taken at the rate the muscles see.
 
     Over the analysis window (the whole steady cycles of :func:`lampreyib.analysis.analysis_window`)
     each variant gives W+, W−, the metabolic energy E = ∫(W+ + ω|W−|) dt (MODEL.md §4), scaled
