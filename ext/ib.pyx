@@ -44,71 +44,59 @@ cdef inline void _columns(long* ii, long i0, long nx, int W) noexcept nogil:
             ii[a] -= nx
 
 
+cdef inline double* _row(double* base, long nx, long j0, long b, long ny) noexcept nogil:
+    """Start of grid row j0 + b, wrapped into [0, ny) (j0 is already in range)."""
+    cdef long jj = j0 + b
+    if jj >= ny:
+        jj -= ny
+    return base + jj * nx
+
+
 cdef inline void _spread_point(double* base, long nx, long i0, long j0, long ny,
                                const double* wx, const double* wy, double f, int W) noexcept nogil:
     """Add f·wx[a]·wy[b] to the W×W cells starting at (j0, i0) (already wrapped into the grid)."""
     cdef long ii[4]
-    cdef long a, b, jj
+    cdef long a, b
     cdef double fb
     cdef double* rowp
-    if i0 + W <= nx:
-        # the stencil's columns do not wrap (the common case): contiguous, no index table
-        for b in range(W):
-            jj = j0 + b
-            if jj >= ny:
-                jj -= ny
-            rowp = base + jj * nx + i0
-            fb = f * wy[b]
-            for a in range(W):
-                rowp[a] += fb * wx[a]
-        return
-    _columns(ii, i0, nx, W)
+    # the common case: the stencil's columns do not wrap, so they are contiguous (no index table)
+    cdef bint contiguous = i0 + W <= nx
+    if not contiguous:
+        _columns(ii, i0, nx, W)
     for b in range(W):
-        jj = j0 + b
-        if jj >= ny:
-            jj -= ny
-        rowp = base + jj * nx
+        rowp = _row(base, nx, j0, b, ny)
         fb = f * wy[b]
-        for a in range(W):
-            rowp[ii[a]] += fb * wx[a]
+        if contiguous:
+            for a in range(W):
+                rowp[i0 + a] += fb * wx[a]
+        else:
+            for a in range(W):
+                rowp[ii[a]] += fb * wx[a]
 
 
 cdef inline double _interp_point(const double* base, long nx, long i0, long j0, long ny,
                                  const double* wx, const double* wy, int W) noexcept nogil:
     """Σ_{a,b} field[j0+b, i0+a] wx[a] wy[b] over the W×W cells starting at (j0, i0) (wrapped)."""
     cdef long ii[4]
-    cdef long a, b, jj
+    cdef long a, b
     cdef double acc = 0.0, row
     cdef const double* rowp
-    if i0 + W <= nx:
-        # the stencil's columns do not wrap (the common case): contiguous, no index table
-        for b in range(W):
-            jj = j0 + b
-            if jj >= ny:
-                jj -= ny
-            rowp = base + jj * nx + i0
-            row = 0.0
-            for a in range(W):
-                row = row + rowp[a] * wx[a]
-            acc = acc + row * wy[b]
-        return acc
-    _columns(ii, i0, nx, W)
+    cdef bint contiguous = i0 + W <= nx
+    if not contiguous:
+        _columns(ii, i0, nx, W)
     for b in range(W):
-        jj = j0 + b
-        if jj >= ny:
-            jj -= ny
-        rowp = base + jj * nx
+        rowp = _row(<double*> base, nx, j0, b, ny)
         row = 0.0
-        for a in range(W):
-            row = row + rowp[ii[a]] * wx[a]
+        if contiguous:
+            for a in range(W):
+                row = row + rowp[i0 + a] * wx[a]
+        else:
+            for a in range(W):
+                row = row + rowp[ii[a]] * wx[a]
         acc = acc + row * wy[b]
     return acc
 
 
-# ---------------------------------------------------------------------------------------------
-# stencils computed once for many points (ext/ib_c.c, vectorised) and used by several kernels:
-# the IB step spreads at X^{n+1/2} and interpolates there again in its corrector
-# ---------------------------------------------------------------------------------------------
 cdef void _stencil_xy(const double[:, ::1] X, double h, double x0, double y0, int kind, long ny, long nx,
                       int64_t[:, ::1] idx, double[:, :, ::1] w, int row) noexcept nogil:
     """Rows `row` (x, wrapped into nx) and `row` + 1 (y, into ny) of a stencil, field origin (x0, y0)."""
