@@ -252,3 +252,21 @@ def test_bad_input():
     u = np.zeros((8, 8))
     u[4, 4] = np.nan
     assert np.all(ib.interp(u, np.full((1, 2), 0.0), 0.5, (0, 0)) == 0)
+
+
+def test_stencil_indices_stay_in_the_grid():
+    """The compiled stencil wraps every first cell into the grid, also for positions far outside
+    it, and never indexes outside for non-finite ones (the callers detect those themselves)."""
+    from lampreyib import _ib
+
+    ny, nx, h = 12, 20, 0.5
+    X = np.array([[0.0, 0.0], [-0.01, -0.01], [nx * h, ny * h], [-7.3 * nx * h, 5.1 * ny * h],
+                  [1e12, -1e12], [np.nan, 1.0], [np.inf, -np.inf]])
+    for kind in ib.KINDS.values():
+        idx = np.empty((4, len(X)), np.int64)
+        w = np.empty((4, len(X), 4))
+        _ib.mac_stencil(X, h, kind, ny, nx, idx, w)
+        assert np.all(idx[[0, 2]] >= 0) and np.all(idx[[0, 2]] < nx)
+        assert np.all(idx[[1, 3]] >= 0) and np.all(idx[[1, 3]] < ny)
+        # finite positions: weights sum to one in each direction
+        np.testing.assert_allclose(w[:, :4].sum(axis=2), 1.0, atol=1e-14)
