@@ -9,7 +9,7 @@ import numpy as np
 from . import energetics as en
 from . import kinematics as kin
 from .errors import LampreyError
-from .store import Run
+from .store import Run, work_splits
 
 
 def analysis_window(t_end, period=1.0, skip_cycles=6):
@@ -52,8 +52,9 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
     k = kin.summary(tn, Xm, L, t0, t1, frequency=f, nu=nu, v_act=v_act, com=com_n, tail=Xm[:, -1])
     # energetics from the cumulative work per segment (exact, integrated every step)
     i0, i1 = int(np.argmin(np.abs(te - t0))), int(np.argmin(np.abs(te - t1)))
-    dWp = np.sum(energy["W_pos"][i1] - energy["W_pos"][i0])
-    dWn = np.sum(energy["W_neg"][i1] - energy["W_neg"][i0])
+    ws = work_splits(energy)
+    dWp = np.sum(ws["W_pos"][i1] - ws["W_pos"][i0])
+    dWn = np.sum(ws["W_neg"][i1] - ws["W_neg"][i0])
     dur = float(te[i1] - te[i0])
     E = float(dWp + omega * abs(dWn))
     P = E / dur
@@ -65,16 +66,17 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
            "wavelength_L": k["wavelength_L"], "wave_speed_Ls": k["wave_speed_Ls"], "phase_lag": k["phase_lag"],
            "CoT": P / (U * mass) * en.ERG_TO_MJ, "CP": P / p_drag, "P_erg_s": P, "omega": omega,
            "W_pos": float(dWp), "W_neg": float(dWn),
-           **_raw_split(energy, i0, i1, omega, dur, U, mass),
+           **_mrate_split(ws, i0, i1, omega, dur, U, mass),
            "sim_time_s": run.provenance.get("sim_time_s", t_end), "wall_s": run.provenance.get("wall_s")}
     return out
 
 
-def _raw_split(energy, i0, i1, omega, dur, U, mass):
-    """W_pos_raw, W_neg_raw (the work split at the raw link rate of each step, see
+def _mrate_split(ws, i0, i1, omega, dur, U, mass):
+    """W_pos_mrate, W_neg_mrate (the work split at the length rate the muscles see, see
     :meth:`lampreyib.swimmer.Swimmer._forces`) and the CoT they give, where the run has them."""
-    if "W_pos_raw" not in energy:
+    if "W_pos_mrate" not in ws:
         return {}
-    wp = float(np.sum(energy["W_pos_raw"][i1] - energy["W_pos_raw"][i0]))
-    wn = float(np.sum(energy["W_neg_raw"][i1] - energy["W_neg_raw"][i0]))
-    return {"W_pos_raw": wp, "W_neg_raw": wn, "CoT_raw": (wp + omega * abs(wn)) / dur / (U * mass) * en.ERG_TO_MJ}
+    wp = float(ws["W_pos_mrate"][i1] - ws["W_pos_mrate"][i0])
+    wn = float(ws["W_neg_mrate"][i1] - ws["W_neg_mrate"][i0])
+    return {"W_pos_mrate": wp, "W_neg_mrate": wn,
+            "CoT_mrate": (wp + omega * abs(wn)) / dur / (U * mass) * en.ERG_TO_MJ}

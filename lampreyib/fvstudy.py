@@ -60,7 +60,7 @@ from .body import BodyConfig
 from .codes import ALL, parse_code
 from .errors import LampreyError
 from .muscle import TABLE1, MuscleBank
-from .store import Run, code_dir
+from .store import Run, code_dir, work_splits
 
 #: The force–velocity variants of the study: name, parameter changes relative to the run's own
 #: parameters (factors for alpha_m and alpha_p, values for alpha_max), optional code override.
@@ -241,9 +241,10 @@ class Replay:
         """The swimmer's exact cumulative W+ and W− of all its muscles over the window."""
         e = self.run["energy"]
         te = e["t"]
+        ws = work_splits(e)
         i0, i1 = int(np.argmin(np.abs(te - self.t0))), int(np.argmin(np.abs(te - self.t1)))
-        return {"W_pos": float(np.sum(e["W_pos"][i1] - e["W_pos"][i0])),
-                "W_neg": float(np.sum(e["W_neg"][i1] - e["W_neg"][i0])), "duration": float(te[i1] - te[i0])}
+        return {"W_pos": float(np.sum(ws["W_pos"][i1] - ws["W_pos"][i0])),
+                "W_neg": float(np.sum(ws["W_neg"][i1] - ws["W_neg"][i0])), "duration": float(te[i1] - te[i0])}
 
 
 def _rel(a, b):
@@ -328,9 +329,10 @@ def omega_sensitivity(root=None, omegas=np.linspace(0, 1, 11), codes=None):
         t0, t1 = a["window_s"]
         e = run["energy"]
         te = e["t"]
+        ws = work_splits(e)
         i0, i1 = int(np.argmin(np.abs(te - t0))), int(np.argmin(np.abs(te - t1)))
-        wp = float(np.sum(e["W_pos"][i1] - e["W_pos"][i0]))
-        wn = float(np.sum(e["W_neg"][i1] - e["W_neg"][i0]))
+        wp = float(np.sum(ws["W_pos"][i1] - ws["W_pos"][i0]))
+        wn = float(np.sum(ws["W_neg"][i1] - ws["W_neg"][i0]))
         dur = float(te[i1] - te[i0])
         U = a["U_Ls"] * run.metadata["length"]
         P = (wp + omegas * abs(wn)) / dur

@@ -214,6 +214,33 @@ class Run:
         return group in self.groups
 
 
+def work_splits(energy, total=False):
+    """The cumulative work of a run's ``energy`` group under its standard names: ``W_pos``,
+    ``W_neg`` (split by sign at each step's link rate) and, where recorded, ``W_pos_mrate``,
+    ``W_neg_mrate`` (split at the length rate the muscles see; totals over the segments). With
+    ``total`` the per-step split is summed over the segments too.
+
+    Runs written from commit 44454d9 until the names changed (2026-12-14) hold the split at the
+    muscles' rate as ``W_pos``/``W_neg`` and the per-step split as ``W_pos_raw``/``W_neg_raw``."""
+    if "W_pos_raw" in energy:
+        out = {"W_pos": energy["W_pos_raw"], "W_neg": energy["W_neg_raw"],
+               "W_pos_mrate": energy["W_pos"], "W_neg_mrate": energy["W_neg"]}
+        mrate_per_segment = True
+    else:
+        out = {"W_pos": energy["W_pos"], "W_neg": energy["W_neg"]}
+        if "W_pos_mrate" in energy:
+            out["W_pos_mrate"], out["W_neg_mrate"] = energy["W_pos_mrate"], energy["W_neg_mrate"]
+        mrate_per_segment = False
+    out = {k: np.asarray(v) for k, v in out.items()}
+    if mrate_per_segment and out["W_pos_mrate"].ndim == 2:
+        out["W_pos_mrate"], out["W_neg_mrate"] = out["W_pos_mrate"].sum(axis=1), out["W_neg_mrate"].sum(axis=1)
+    if total:
+        for k in ("W_pos", "W_neg"):
+            if out[k].ndim == 2:
+                out[k] = out[k].sum(axis=1)
+    return out
+
+
 def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=None, muscle_stride=1,
             vorticity=False, vorticity_coarsen=2, vorticity_step=0.05):
     """Write the compact form of a finished run (what the figures and the analysis need) to
@@ -236,11 +263,9 @@ def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=Non
     nodes = run["nodes"]
     g = {"nodes": {"t": nodes["t"], "X": nodes["X"][:, keep_nodes].astype(np.float32)}}
     e = run["energy"]
-    g["energy"] = {"t": e["t"], "com": e["com"], "W_pos": e["W_pos"].sum(axis=1), "W_neg": e["W_neg"].sum(axis=1),
-                   "kinetic": e["kinetic"], "elastic": e["elastic"], "muscle_power": e["muscle_power"]}
-    for k in ("W_pos_raw", "W_neg_raw"):  # totals already (runs of lampreyib before 2026-12-14 lack them)
-        if k in e:
-            g["energy"][k] = e[k]
+    g["energy"] = {"t": e["t"], "com": e["com"], "kinetic": e["kinetic"], "elastic": e["elastic"],
+                   "muscle_power": e["muscle_power"]}
+    g["energy"].update(work_splits(e, total=True))
     m = run["muscle"]
     sel = np.ones(m["t"].shape, bool) if muscle_window is None else \
         (m["t"] >= muscle_window[0] - 1e-9) & (m["t"] <= muscle_window[1] + 1e-9)

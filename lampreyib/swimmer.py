@@ -15,9 +15,10 @@
    the interpolated velocity.
 
 The work of every segment, −F_i·dL_i/dt, is integrated every step into cumulative positive
-and negative parts (exact energetics at any output rate), the sign split taken at the length
-rate the muscles see (smoothed and filtered, see :class:`lampreyib.config.NumericsConfig`); the
-split at the raw per-step rate is recorded too (``W_pos_raw``, ``W_neg_raw``). The swimmer implements the model
+and negative parts (exact energetics at any output rate). A second split, at the length rate
+the muscles see (smoothed and filtered, see :class:`lampreyib.config.NumericsConfig`), is
+recorded beside it (``W_pos_mrate``, ``W_neg_mrate``): it leaves out the grid-scale jitter of
+the raw rate, but the filter's delay shifts its net work. The swimmer implements the model
 protocol of :mod:`lampreyib.simulation` (step, state_dict/load_state, outputs).
 """
 from __future__ import annotations
@@ -36,7 +37,7 @@ from .muscle import TABLE1
 
 
 #: the swimmer's own arrays saved in its state (beside the integrator's and the muscles')
-_STATE_ARRAYS = ("force", "dLdt", "W_pos", "W_neg", "W_pos_raw", "W_neg_raw", "_Vm", "_Lm", "_u")
+_STATE_ARRAYS = ("force", "dLdt", "W_pos", "W_neg", "W_pos_mrate", "W_neg_mrate", "_Vm", "_Lm", "_u")
 
 
 class Swimmer:
@@ -117,9 +118,9 @@ class Swimmer:
         self.force = np.zeros(n)        # muscle force at the last step, dyn per unit depth
         self.dLdt = np.zeros(n)         # dimensional link rate at the last step, cm/s
         self.W_pos = np.zeros(n)        # cumulative positive work per segment, erg per unit depth
-        self.W_neg = np.zeros(n)        # (split by sign at the length rate the muscles see)
-        self.W_pos_raw = np.zeros(n)    # the same split at the raw link rate of each step
-        self.W_neg_raw = np.zeros(n)
+        self.W_neg = np.zeros(n)        # (split by sign at each step's link rate)
+        self.W_pos_mrate = np.zeros(n)  # the same split at the length rate the muscles see
+        self.W_neg_mrate = np.zeros(n)
 
     # -- the physics of one step ---------------------------------------------------------
     def _forces(self, t, X, V):
@@ -137,17 +138,17 @@ class Swimmer:
         self.force[:] = d.muscle_force(Pc)
         np.multiply(V_rel, self.L0, out=self.dLdt)
         # Work W = −∫ F dL/dt dt per segment, split into its positive and negative parts at each
-        # step. The split is taken at the rate the muscles see (smoothed along the side and
-        # low-passed, as their force-velocity term sees it): the raw rate of a link a fifth of a
-        # cell long carries grid-scale jitter, which cancels in the net work but adds to both
-        # parts. The raw split is kept beside it (W_pos_raw, W_neg_raw); the net work is the same.
+        # step. The raw rate of a link a fifth of a cell long carries grid-scale jitter, which
+        # cancels in the net work but adds to both parts; the split at the rate the muscles see
+        # (smoothed along the side and low-passed) leaves it out, but the filter's delay moves
+        # its net work. Both are recorded; the analysis uses the first (its net work is exact).
         fdt = self.force * self.dt
-        p = -fdt * (self._Vm * self.L0)
+        p = -fdt * self.dLdt
         self.W_pos += np.maximum(p, 0.0)
         self.W_neg += np.minimum(p, 0.0)
-        p = -fdt * self.dLdt
-        self.W_pos_raw += np.maximum(p, 0.0)
-        self.W_neg_raw += np.minimum(p, 0.0)
+        p = -fdt * (self._Vm * self.L0)
+        self.W_pos_mrate += np.maximum(p, 0.0)
+        self.W_neg_mrate += np.minimum(p, 0.0)
         T = d.link_tension(Pc)
         if self.beta > 0:
             T = T + self._cK * self.ib.structure.link_rates(X, V)
@@ -216,7 +217,7 @@ class Swimmer:
         s = self.ib.structure
         com = self.body.centre_of_mass(self.ib.X)
         return {"W_pos": self.W_pos.copy(), "W_neg": self.W_neg.copy(), "com": com,
-                "W_pos_raw": np.float64(self.W_pos_raw.sum()), "W_neg_raw": np.float64(self.W_neg_raw.sum()),
+                "W_pos_mrate": np.float64(self.W_pos_mrate.sum()), "W_neg_mrate": np.float64(self.W_neg_mrate.sum()),
                 "kinetic": np.float64(self.ib.fluid.kinetic_energy()),
                 "elastic": np.float64(s.elastic_energy(self.ib.X)),
                 "muscle_power": np.float64(-np.dot(self.force, self.dLdt))}

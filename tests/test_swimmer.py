@@ -148,7 +148,7 @@ def test_compact_run_analyses_like_the_full_one(tmp_path):
     store.compact(tmp_path / "full", tmp_path / "compact")
     a = analyze(tmp_path / "full", skip_cycles=0)
     b = analyze(tmp_path / "compact", skip_cycles=0)
-    for k in ("U_Ls", "CoT", "CP", "W_pos", "W_neg", "Re", "W_pos_raw", "W_neg_raw", "CoT_raw"):
+    for k in ("U_Ls", "CoT", "CP", "W_pos", "W_neg", "Re", "W_pos_mrate", "W_neg_mrate", "CoT_mrate"):
         assert b[k] == pytest.approx(a[k], rel=1e-9), k
     for k in ("A_L", "St"):
         assert b[k] == pytest.approx(a[k], rel=0.02), k
@@ -158,11 +158,10 @@ def test_compact_run_analyses_like_the_full_one(tmp_path):
 
 
 @pytest.mark.parametrize("filtered", [True, False])
-def test_work_split_at_the_rate_the_muscles_see(filtered):
-    """The work is split by sign at the rate the muscles see; the raw per-step split is kept
-    beside it. Without smoothing and filter the two are the same to the bit; with them the net
-    work agrees within 5% (the filter's 10-ms lag and the along-side smoothing move a little
-    of it) and the split at the smoothed rate is smaller in both parts (less jitter)."""
+def test_work_split_at_two_rates(filtered):
+    """The work is split by sign at each step's link rate and, beside it, at the rate the
+    muscles see. Without smoothing and filter the two are the same to the bit; with them the
+    split at the smoothed rate is smaller in both parts (the raw rate's jitter is left out)."""
     cfg = small("VLWσ", t_end=0.6)
     if not filtered:
         cfg.numerics.muscle_rate_filter_s = 0.0
@@ -170,10 +169,23 @@ def test_work_split_at_the_rate_the_muscles_see(filtered):
     sw = Swimmer(cfg)
     while sw.t < 0.6 - 0.5 * sw.dt:
         sw.step()
-    wp, wn, rp, rn = (getattr(sw, k).sum() for k in ("W_pos", "W_neg", "W_pos_raw", "W_neg_raw"))
+    wp, wn, mp, mn = (getattr(sw, k).sum() for k in ("W_pos", "W_neg", "W_pos_mrate", "W_neg_mrate"))
     assert wp > 0 and wn < 0
     if not filtered:
-        assert np.array_equal(sw.W_pos, sw.W_pos_raw) and np.array_equal(sw.W_neg, sw.W_neg_raw)
+        assert np.array_equal(sw.W_pos, sw.W_pos_mrate) and np.array_equal(sw.W_neg, sw.W_neg_mrate)
     else:
-        assert (wp + wn) == pytest.approx(rp + rn, rel=0.05)
-        assert wp < rp and wn > rn
+        assert mp < wp and mn > wn
+
+
+def test_work_splits_reads_both_layouts():
+    """store.work_splits gives the standard names for runs of either layout."""
+    rng = np.random.default_rng(0)
+    a, b = np.cumsum(rng.uniform(0, 1, (5, 3)), axis=0), -np.cumsum(rng.uniform(0, 1, (5, 3)), axis=0)
+    new = store.work_splits({"W_pos": a, "W_neg": b, "W_pos_mrate": a.sum(1) / 2, "W_neg_mrate": b.sum(1) / 2},
+                            total=True)
+    old = store.work_splits({"W_pos": a / 2, "W_neg": b / 2, "W_pos_raw": a.sum(1), "W_neg_raw": b.sum(1)},
+                            total=True)
+    for k in ("W_pos", "W_neg", "W_pos_mrate", "W_neg_mrate"):
+        np.testing.assert_allclose(new[k], old[k], rtol=1e-14)
+    plain = store.work_splits({"W_pos": a, "W_neg": b})
+    assert set(plain) == {"W_pos", "W_neg"} and plain["W_pos"].shape == (5, 3)
