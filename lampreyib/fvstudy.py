@@ -19,7 +19,9 @@ Method (open loop: the kinematics are held fixed)
     - the stimulus is rebuilt from the run's activation wave (:mod:`lampreyib.activation`) and
       checked against the stored ``muscle/stim``;
     - F_i = Fmax·taper_i·Pc_i (times the start-up ramp, if the run had one), and the work of
-      segment i is −F_i·dL_i/dt with the true (unfiltered) rate, as in the swimmer.
+      segment i is −F_i·dL_i/dt with the spline's rate, split by sign at every step. The
+      spline through the samples carries none of the grid-scale jitter of the body's raw rate,
+      so this split is close to the swimmer's, which is taken at the rate the muscles see.
 
     Over the analysis window (the whole steady cycles of :func:`lampreyib.analysis.analysis_window`)
     each variant gives W+, W−, the metabolic energy E = ∫(W+ + ω|W−|) dt (MODEL.md §4), scaled
@@ -58,7 +60,7 @@ from .body import BodyConfig
 from .codes import ALL, parse_code
 from .errors import LampreyError
 from .muscle import TABLE1, MuscleBank
-from .store import Run, code_dir
+from .store import Run, code_dir, work_splits
 
 #: The force–velocity variants of the study: name, parameter changes relative to the run's own
 #: parameters (factors for alpha_m and alpha_p, values for alpha_max), optional code override.
@@ -239,9 +241,10 @@ class Replay:
         """The swimmer's exact cumulative W+ and W− of all its muscles over the window."""
         e = self.run["energy"]
         te = e["t"]
+        ws = work_splits(e)
         i0, i1 = int(np.argmin(np.abs(te - self.t0))), int(np.argmin(np.abs(te - self.t1)))
-        return {"W_pos": float(np.sum(e["W_pos"][i1] - e["W_pos"][i0])),
-                "W_neg": float(np.sum(e["W_neg"][i1] - e["W_neg"][i0])), "duration": float(te[i1] - te[i0])}
+        return {"W_pos": float(np.sum(ws["W_pos"][i1] - ws["W_pos"][i0])),
+                "W_neg": float(np.sum(ws["W_neg"][i1] - ws["W_neg"][i0])), "duration": float(te[i1] - te[i0])}
 
 
 def _rel(a, b):
@@ -326,9 +329,10 @@ def omega_sensitivity(root=None, omegas=np.linspace(0, 1, 11), codes=None):
         t0, t1 = a["window_s"]
         e = run["energy"]
         te = e["t"]
+        ws = work_splits(e)
         i0, i1 = int(np.argmin(np.abs(te - t0))), int(np.argmin(np.abs(te - t1)))
-        wp = float(np.sum(e["W_pos"][i1] - e["W_pos"][i0]))
-        wn = float(np.sum(e["W_neg"][i1] - e["W_neg"][i0]))
+        wp = float(np.sum(ws["W_pos"][i1] - ws["W_pos"][i0]))
+        wn = float(np.sum(ws["W_neg"][i1] - ws["W_neg"][i0]))
         dur = float(te[i1] - te[i0])
         U = a["U_Ls"] * run.metadata["length"]
         P = (wp + omegas * abs(wn)) / dur
