@@ -13,20 +13,7 @@
 #include <stdint.h>
 #include "fluid_c.h"
 
-/* No code here relies on floating-point traps; letting the compiler assume so allows it to
- * if-convert and vectorise the inner loops (measured ~25% faster). NaN and inf are still
- * propagated and detected. */
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("no-trapping-math")
-#endif
-
-/* The explicit pass is compiled twice, for AVX2+FMA and for the baseline x86-64, and the
- * CPU's features pick one at the first call (GCC/Clang on x86-64; elsewhere the baseline). */
-#if defined(__GNUC__) && defined(__x86_64__)
-#define DISPATCH_AVX2 1
-#else
-#define DISPATCH_AVX2 0
-#endif
+#include "simd_dispatch.h"
 
 static inline __attribute__((always_inline)) double face(double a, double qm, double q0, double q1, double q2, double ck)
 {
@@ -278,36 +265,11 @@ void fluid_spectral_solve(int ny, int nk, double *restrict uh, double *restrict 
 #define RHS_CALL ny, nx, u, v, nuh, nvh, fu, fv, ru, rv, buf, h, dt, nu, inv_rho, c_new, c_old, ck, \
     has_force, zero_force, umax_out, vmax_out, finite_out
 
-#if DISPATCH_AVX2
-/* Whether this CPU runs the AVX2+FMA versions (checked once). */
-static int have_avx2_fma(void)
-{
-    static int have = -1;
-    if (have < 0) {
-        __builtin_cpu_init();
-        have = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    }
-    return have;
-}
-
-/* Whether this CPU runs the AVX-512 versions (checked once). */
-static int have_avx512(void)
-{
-    static int have = -1;
-    if (have < 0) {
-        __builtin_cpu_init();
-        have = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
-               __builtin_cpu_supports("avx512vl") && have_avx2_fma();
-    }
-    return have;
-}
-#define AVX512_TARGET target("avx512f,avx512dq,avx512vl,avx2,fma,prefer-vector-width=512")
-#endif
 
 __attribute__((noinline)) static void explicit_rhs_default(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
 
 #if DISPATCH_AVX2
-__attribute__((target("avx2,fma"), noinline)) static void explicit_rhs_avx2(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
+__attribute__((AVX2_TARGET, noinline)) static void explicit_rhs_avx2(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
 __attribute__((AVX512_TARGET, noinline)) static void explicit_rhs_avx512(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
 #endif
 
@@ -371,7 +333,7 @@ static inline __attribute__((always_inline)) void spectral_cached_body(
 
 __attribute__((noinline)) static void spectral_cached_default(SP_ARGS) { spectral_cached_body(SP_CALL); }
 #if DISPATCH_AVX2
-__attribute__((target("avx2,fma"), noinline)) static void spectral_cached_avx2(SP_ARGS)
+__attribute__((AVX2_TARGET, noinline)) static void spectral_cached_avx2(SP_ARGS)
 {
     spectral_cached_body(SP_CALL);
 }

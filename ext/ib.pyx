@@ -61,8 +61,7 @@ cdef inline void _spread_point(double* base, long nx, long i0, long j0, long ny,
     cdef double* rowp
     # the common case: the stencil's columns do not wrap, so they are contiguous (no index table)
     cdef bint contiguous = i0 + W <= nx
-    if not contiguous:
-        _columns(ii, i0, nx, W)
+    _columns(ii, i0, nx, W)
     for b in range(W):
         rowp = _row(base, nx, j0, b, ny)
         fb = f * wy[b]
@@ -82,8 +81,7 @@ cdef inline double _interp_point(const double* base, long nx, long i0, long j0, 
     cdef double acc = 0.0, row
     cdef const double* rowp
     cdef bint contiguous = i0 + W <= nx
-    if not contiguous:
-        _columns(ii, i0, nx, W)
+    _columns(ii, i0, nx, W)
     for b in range(W):
         rowp = _row(<double*> base, nx, j0, b, ny)
         row = 0.0

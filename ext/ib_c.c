@@ -1,11 +1,12 @@
 /* The weights of the regularised delta for many points at once (wrapped by ext/ib.pyx).
  *
  * ib_stencil(n, X, stride, x0, inv_h, kind, m, i0, w): for each point k, its position in grid
- * units relative to the field origin is s = (X[k * stride] - x0) * inv_h; writes the first cell index of its stencil, wrapped
- * into [0, m), to i0[k], and the W weights phi(s - (i0 + a)) to w[4 k + a] (W = 4, or 3 for
- * kind 2; w[4 k + 3] = 0 then). The formulas and the order of operations are those of
- * _weights in ext/ib.pyx, so the weights are the same numbers; written as one branch-free
- * loop per kernel, the compiler vectorises it (the square roots four or eight at a time).
+ * units relative to the field origin is s = (X[k * stride] - x0) * inv_h; writes the first cell
+ * of its stencil, wrapped into [0, m), to i0[k], and the W weights phi(s - (i0 + a)) to
+ * w[4 k + a] (W = 4, or 3 for kind 2; w[4 k + 3] = 0 then). Peskin's 4-point kernel (2002,
+ * Eq. 6.27) shares one square root among its four weights. Written as one branch-free loop per
+ * kernel, the loop vectorises (the square roots four at a time); the weights can differ from a
+ * scalar evaluation in the last bit (fused multiply-adds).
  *
  * Non-finite positions give an index of 0 and meaningless weights (never an index outside
  * the grid): the callers detect non-finite input or results themselves.
@@ -16,15 +17,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize("no-trapping-math")
-#endif
-
-#if defined(__GNUC__) && defined(__x86_64__)
-#define DISPATCH_AVX2 1
-#else
-#define DISPATCH_AVX2 0
-#endif
+#include "simd_dispatch.h"
 
 /* floor(x) - shift wrapped into [0, m) as an index: the wrap in floating point (exact for
  * |x| < 2^52), then a clamp so that a NaN or an out-of-range value can never index outside. */
@@ -86,17 +79,7 @@ static inline __attribute__((always_inline)) void stencil_body(ptrdiff_t n, cons
 
 __attribute__((noinline)) static void stencil_default(ST_ARGS) { stencil_body(ST_CALL); }
 #if DISPATCH_AVX2
-__attribute__((target("avx2,fma"), noinline)) static void stencil_avx2(ST_ARGS) { stencil_body(ST_CALL); }
-
-static int have_avx2_fma(void)
-{
-    static int have = -1;
-    if (have < 0) {
-        __builtin_cpu_init();
-        have = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    }
-    return have;
-}
+__attribute__((AVX2_TARGET, noinline)) static void stencil_avx2(ST_ARGS) { stencil_body(ST_CALL); }
 #endif
 
 void ib_stencil(ST_ARGS)
