@@ -228,14 +228,6 @@ class MuscleDrive:
         self._u[...] = on
         return self._u
 
-    def stimulus_reference(self, t):
-        """The same as :meth:`stimulus`, from ActivationWave.stimulus side by side (for tests)."""
-        left = self._side_a == LEFT
-        u = np.zeros(self.n_active)
-        u[left] = self.wave.stimulus(t, self._s_a[left], LEFT)
-        u[~left] = self.wave.stimulus(t, self._s_a[~left], RIGHT)
-        return u
-
     def stimulus_all(self, t):
         """(2n,) stimulus of every muscle (0 on the passive head), left side first."""
         n = self.body.n_segments

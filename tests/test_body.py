@@ -234,8 +234,13 @@ def test_drive_stimulus_matches_wave(body):
     over two periods (onset included) and with a shifted wave start."""
     for wave in (A.DEFAULT_WAVE, A.ActivationWave(t0=0.3, vact=0.87, duty=0.4)):
         d = A.MuscleDrive(body, "VLWσ", wave=wave)
+        s, side = d.s[d.active_index], d.side[d.active_index]
+        left = side == A.LEFT
         for t in np.linspace(0.0, 2.0, 801):
-            assert np.array_equal(d.stimulus(float(t)), d.stimulus_reference(float(t)))
+            ref = np.zeros(d.n_active)
+            ref[left] = wave.stimulus(float(t), s[left], A.LEFT)
+            ref[~left] = wave.stimulus(float(t), s[~left], A.RIGHT)
+            assert np.array_equal(d.stimulus(float(t)), ref)
         assert d.stimulus(1.3).sum() > 0
     with pytest.raises(LampreyError, match="finite"):
         d.stimulus(float("nan"))
