@@ -7,19 +7,25 @@ lamprey body of :mod:`lampreyib.body` (three filaments, 1,283 nodes, 4,482 links
 Reported:
 
 nx, ny, points, links    sizes
+fft                      the FFT library of the step (the default: 'fftw' where pyFFTW is installed)
 step_ms                  one full coupled step (IBIntegrator.step, compiled kernels)
-fft_floor_ms             the FFTs that step performs (2 rfft2 + 2 inverse, scipy.fft, one worker),
-                         timed alone in the same process on the step's own right-hand-side arrays
+fft_floor_ms             the FFTs that step performs (two forward, two inverse transforms, with the
+                         step's own FFT backend, one thread), timed alone in the same process on the
+                         step's own right-hand-side arrays
 ratio                    step_ms / fft_floor_ms
 step_min_ms, fft_floor_min_ms, ratio_min
                          the same from the fastest round of each
+by_fft                   {backend: {step_ms, fft_floor_ms, ratio, ...}} for every FFT backend
+                         installed (fftw, scipy), measured in the same interleaved rounds
 
-Timing: rounds of 20 steps alternate with rounds of 20 FFT sets (the four transforms), so that
-both see the same state of the machine; step_ms and fft_floor_ms are the medians over the
-rounds of the mean time per step (per FFT set) in a round, the *_min_ms the fastest round.
+Timing: rounds of 20 steps alternate with rounds of 20 FFT sets (the four transforms), and the
+backends alternate too, so that all see the same state of the machine; step_ms and
+fft_floor_ms are the medians over the rounds of the mean time per step (per FFT set) in a
+round, the *_min_ms the fastest round.
 numpy_step_ms            the same step with the NumPy reference kernels (fluid, spreading,
                          interpolation, link forces)
-scaling                  step_ms at three grid sizes (the domain fixed, h halved / doubled)
+scaling                  step_ms at three grid sizes (the domain fixed, h halved / doubled), with the
+                         default backend
 """
 import json
 import os
@@ -27,7 +33,7 @@ import time
 
 import numpy as np
 
-from .fluid import FluidSolver, Grid, fft_floor
+from .fluid import FluidSolver, Grid, default_fft, fft_floor, fftw_available
 from .ibsolver import IBIntegrator
 
 BODY_L = 4.0 * np.pi
@@ -41,11 +47,11 @@ def body_structure(x0, y0):
     return build_body(BodyConfig(x_head=x0, y_mid=y0)).structure
 
 
-def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0):
+def setup(nx=512, ny=208, backend="cython", L=BODY_L, seed=0, fft="auto"):
     """The benchmark integrator: grid nx × ny with h = 7.5 L / nx, the passive body, a
     smooth divergence-free flow of a few cm/s."""
     g = Grid(nx, ny, 7.5 * L / nx)
-    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=backend)
+    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=backend, fft=fft)
     rng = np.random.default_rng(seed)
     # a smooth, divergence-free perturbation (a few Fourier modes)
     xu, yu = g.coords("u")
@@ -87,28 +93,50 @@ def time_steps(it, dt, n=60, warm=5):
 
 def time_step_and_floor(it, dt, rounds=15, per_round=20, warm=5):
     """Interleaved rounds of `per_round` steps and of `per_round` FFT sets (the step's four
-    transforms on its own right-hand-side arrays); returns the per-round mean times (ms) as two
-    arrays (steps, FFT sets)."""
-    fl, g = it.fluid, it.grid
-    for _ in range(warm):
-        it.step(dt)
-    steps, ffts = [], []
+    transforms, with its own backend, on its own right-hand-side arrays). `it`: an integrator,
+    or a list of them (their rounds alternate). Returns the per-round mean times (ms) as two
+    arrays (steps, FFT sets), or a list of such pairs for a list."""
+    its = it if isinstance(it, (list, tuple)) else [it]
+    for x in its:
+        for _ in range(warm):
+            x.step(dt)
+    steps = [[] for _ in its]
+    ffts = [[] for _ in its]
     for _ in range(rounds):
-        t0 = time.perf_counter()
-        for _ in range(per_round):
-            it.step(dt)
-        steps.append((time.perf_counter() - t0) / per_round)
-        ffts.append(fft_floor(g, arrays=(fl._ru, fl._rv), rounds=1, per_round=per_round) * 1e-3)
-    return np.array(steps) * 1e3, np.array(ffts) * 1e3
+        for k, x in enumerate(its):
+            fl = x.fluid
+            t0 = time.perf_counter()
+            for _ in range(per_round):
+                x.step(dt)
+            steps[k].append((time.perf_counter() - t0) / per_round)
+            ffts[k].append(fft_floor(x.grid, arrays=(fl._ru, fl._rv), rounds=1, per_round=per_round,
+                                     fft=fl.fft) * 1e-3)
+    out = [(np.array(a) * 1e3, np.array(b) * 1e3) for a, b in zip(steps, ffts)]
+    return out if isinstance(it, (list, tuple)) else out[0]
+
+
+def _summary(steps, ffts):
+    return {
+        "step_ms": float(np.median(steps)),
+        "fft_floor_ms": float(np.median(ffts)),
+        "ratio": float(np.median(steps) / np.median(ffts)),
+        "step_min_ms": float(steps.min()),
+        "fft_floor_min_ms": float(ffts.min()),
+        "ratio_min": float(steps.min() / ffts.min()),
+    }
 
 
 def run(sizes=True, n=100):
     """Run the benchmark; returns the dict described in the module docstring."""
-    it = setup()
+    main = default_fft()
+    names = [main] + [b for b in (("fftw", "scipy") if fftw_available() else ("scipy",)) if b != main]
+    its = [setup(fft=b) for b in names]
+    it = its[0]
     dt = stable_dt(it)
     g = it.grid
-    steps, ffts = time_step_and_floor(it, dt, rounds=max(5, n // 20 * 3))
-    step_ms, floor = float(np.median(steps)), float(np.median(ffts))
+    timed = time_step_and_floor(its, dt, rounds=max(5, n // 20 * 3))
+    by = {b: _summary(*t) for b, t in zip(names, timed)}
+    steps = timed[0][0]
     itn = setup(backend="numpy")
     np_ms, _ = time_steps(itn, dt, max(10, n // 5), warm=2)
     res = {
@@ -117,15 +145,13 @@ def run(sizes=True, n=100):
         "h_cm": g.h,
         "points": it.n_nodes,
         "links": it.structure.n_links,
-        "step_ms": step_ms,
-        "fft_floor_ms": floor,
-        "ratio": step_ms / floor,
-        "step_min_ms": float(steps.min()),
-        "fft_floor_min_ms": float(ffts.min()),
-        "ratio_min": float(steps.min() / ffts.min()),
+        "fft": main,
+        **by[main],
         "rounds": int(steps.size),
         "numpy_step_ms": np_ms,
+        "by_fft": by,
     }
+    step_ms, floor = by[main]["step_ms"], by[main]["fft_floor_ms"]
     if sizes:
         sc = []
         for nx, ny in ((256, 104), (512, 208), (1024, 416)):
@@ -141,8 +167,13 @@ def run(sizes=True, n=100):
 
     from .store import machine
 
-    res["machine"] = dict(machine(), scipy=scipy.__version__, load_avg_1min=os.getloadavg()[0],
-                          threads="one (scipy.fft workers=1)")
+    extra = {}
+    if fftw_available():
+        import pyfftw
+
+        extra["pyfftw"] = pyfftw.__version__
+    res["machine"] = dict(machine(), scipy=scipy.__version__, **extra, load_avg_1min=os.getloadavg()[0],
+                          threads="one (FFTW threads=1, scipy.fft workers=1)")
     return res
 
 

@@ -28,6 +28,10 @@ class FluidConfig:
     rho: float = 1.0             #: density, g/cm³
     mu: float = 0.01             #: dynamic viscosity, g/(cm s) (1 mPa s)
     kernel: str = "peskin4"      #: regularized delta
+    #: FFT library of the fluid step: 'fftw' (FFTW via pyFFTW, ~1.5× faster transforms here) or
+    #: 'scipy' (scipy.fft). They agree to round-off; the runs stored before this setting existed
+    #: used 'scipy'.
+    fft: str = "fftw"
     head_x_L: float = 6.0        #: head position, body lengths from the left edge (swims towards −x)
 
 
@@ -139,11 +143,18 @@ class SwimmerConfig:
             obj = getattr(self, sec)
             for f in dataclasses.fields(obj):
                 v = getattr(obj, f.name)
-                if f.name in ("kernel",) or (f.name == "Fmax" and v is None):
+                if f.name in ("kernel", "fft") or (f.name == "Fmax" and v is None):
                     continue
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h"))
         if not (0 < self.activation.duty < 1):
             raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
+        if self.fluid.fft not in ("fftw", "scipy"):
+            raise LampreyError(f"configuration fluid.fft = {self.fluid.fft!r}; expected 'fftw' or 'scipy'")
+        if self.fluid.fft == "fftw":
+            from .fluid import fftw_available
+            if not fftw_available():
+                raise LampreyError("configuration fluid.fft = 'fftw' needs pyFFTW (pip install pyfftw); "
+                                   "or set fluid.fft to 'scipy'")
         if int(self.fluid.nx) != self.fluid.nx or self.fluid.nx < 16:
             raise LampreyError(f"configuration fluid.nx = {self.fluid.nx}; expected an integer ≥ 16")
         from .muscle import TABLE1

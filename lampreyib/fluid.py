@@ -24,13 +24,16 @@ Discretisation
   solve and the projection are done together in Fourier space with the symbols of the MAC
   operators, so the new velocity is discretely divergence-free (D u = 0 with the MAC
   divergence) to round-off. Second order in space and time.
-* Cost: one forward and one inverse real 2-D FFT per velocity component per step (scipy.fft,
-  one worker).
+* Cost: one forward and one inverse real 2-D FFT per velocity component per step, with FFTW
+  (pyFFTW, one thread) or scipy.fft (one worker); see :class:`FFTWTransforms`.
 
 The hot loops are Cython (``lampreyib._fluid``); :func:`explicit_rhs_numpy` and
 :func:`spectral_solve_numpy` are the NumPy reference of the same step
 (``FluidSolver(..., backend="numpy")``).
 """
+import os
+from pathlib import Path
+
 import numpy as np
 import scipy.fft as sfft
 
@@ -51,6 +54,10 @@ __all__ = [
     "taylor_green",
     "fringe_force",
     "fft_floor",
+    "FFT_BACKENDS",
+    "default_fft",
+    "fftw_available",
+    "make_fft",
 ]
 
 
@@ -229,6 +236,183 @@ def fringe_force(grid, rho, x0, x1, sigma, U=1.0, V=0.0, ramp=None):
 # ----------------------------------------------------------------------------------------
 
 
+# ----------------------------------------------------------------------------------------
+# FFT backends: the four transforms of a step
+# ----------------------------------------------------------------------------------------
+
+try:  # optional: FFTW through pyFFTW (environment.txt installs it)
+    import pyfftw as _pyfftw
+except ImportError:  # pragma: no cover - depends on the environment
+    _pyfftw = None
+
+FFT_BACKENDS = ("fftw", "scipy")
+
+
+def fftw_available():
+    """Whether the FFTW backend (pyFFTW) can be used."""
+    return _pyfftw is not None
+
+
+def default_fft():
+    """'fftw' where pyFFTW is installed, else 'scipy'."""
+    return "fftw" if _pyfftw is not None else "scipy"
+
+
+class SciPyFFT:
+    """The step's transforms with scipy.fft (pocketfft), one worker: ``rfft2`` forward,
+    :func:`_irfft2` inverse. Normalised (scale 1)."""
+
+    name = "scipy"
+    scale = 1.0
+
+    def __init__(self, grid):
+        self.nx = grid.nx
+
+    def empty(self, shape):
+        return np.zeros(shape)
+
+    def forward(self, ru, rv):
+        return sfft.rfft2(ru, workers=1), sfft.rfft2(rv, workers=1)
+
+    def inverse(self, uh, vh):
+        """Inverse transforms of uh, vh (consumed) as new arrays."""
+        return _irfft2(uh, self.nx), _irfft2(vh, self.nx)
+
+
+def fftw_wisdom_path():
+    """The file where this machine's FFTW wisdom (the plans FFTW chose by timing) is kept:
+    $LAMPREYIB_FFTW_WISDOM, else ~/.cache/lampreyib/fftw-wisdom."""
+    p = os.environ.get("LAMPREYIB_FFTW_WISDOM")
+    return Path(p) if p else Path.home() / ".cache" / "lampreyib" / "fftw-wisdom"
+
+
+def _import_wisdom_only(w):
+    """Replace the process's FFTW wisdom (double precision) by `w` (bytes)."""
+    _pyfftw.forget_wisdom()
+    if w:
+        _pyfftw.import_wisdom((bytes(w), b"", b""))
+
+
+class FFTWTransforms:
+    """The step's transforms with FFTW (pyFFTW), one thread, as batched 1-D transforms: a
+    real-to-complex transform of every row (along x), then an in-place complex transform of
+    every column (along y); the inverse in the opposite order, the last one writing a new
+    array. FFTW leaves the inverse unnormalised: :attr:`scale` = 1/(nx ny) is folded into the
+    spectral factors by the solver.
+
+    Reproducibility. FFTW_MEASURE picks its algorithms by timing them, so two processes could
+    pick differently and then differ in round-off. The choice is therefore made once per
+    machine and kept as FFTW *wisdom* in :func:`fftw_wisdom_path` (under a file lock, so that
+    concurrent runs agree): every later plan of the same sizes on this machine is the same.
+    The wisdom used is part of the solver's saved state (:attr:`wisdom`), and a restored
+    state is planned from its own wisdom, so a resumed run computes exactly what the
+    interrupted one would have, whatever the machine's file says. ``wisdom``: plan from these
+    bytes instead of the machine's file."""
+
+    name = "fftw"
+
+    def __init__(self, grid, wisdom=None):
+        if _pyfftw is None:
+            raise LampreyError("the FFTW backend needs pyFFTW (pip install pyfftw), or use fft='scipy'")
+        ny, nx = grid.shape
+        nk = nx // 2 + 1
+        self.nx, self.ny, self.nk = nx, ny, nk
+        self.scale = 1.0 / (nx * ny)
+        self._uh = _pyfftw.empty_aligned((ny, nk), dtype="complex128")
+        self._vh = _pyfftw.empty_aligned((ny, nk), dtype="complex128")
+        self.plan(wisdom)
+
+    def _make_plans(self):
+        E = _pyfftw.empty_aligned
+        ny, nx, nk = self.ny, self.nx, self.nk
+        a = E((ny, nx), dtype="float64")   # scratch: FFTW_MEASURE overwrites what it plans on
+        c = E((ny, nk), dtype="complex128")
+        fl = ("FFTW_MEASURE",)
+        F = _pyfftw.FFTW
+        self._fx = F(a, c, axes=(1,), direction="FFTW_FORWARD", flags=fl, threads=1)
+        self._fy = F(c, c, axes=(0,), direction="FFTW_FORWARD", flags=fl, threads=1)
+        self._iy = F(c, c, axes=(0,), direction="FFTW_BACKWARD", flags=fl, threads=1)
+        self._ix = F(c, a, axes=(1,), direction="FFTW_BACKWARD", flags=fl + ("FFTW_DESTROY_INPUT",), threads=1)
+
+    def plan(self, wisdom=None):
+        """(Re)make the plans: from `wisdom` (bytes) if given, else from this machine's wisdom
+        file, which is extended with what was measured."""
+        if wisdom is not None:
+            _import_wisdom_only(wisdom)
+            self._make_plans()
+            self.wisdom = _pyfftw.export_wisdom()[0]
+            return
+        path = fftw_wisdom_path()
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            lock = open(str(path) + ".lock", "a")
+        except OSError as exc:
+            import warnings
+
+            warnings.warn(f"cannot use the FFTW wisdom file {path} ({exc}): the FFT plans of this process "
+                          "are measured afresh and may differ in round-off from another process's")
+            _import_wisdom_only(None)
+            self._make_plans()
+            self.wisdom = _pyfftw.export_wisdom()[0]
+            return
+        import fcntl
+
+        with lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                old = path.read_bytes()
+            except OSError:
+                old = b""
+            _import_wisdom_only(old)
+            self._make_plans()
+            self.wisdom = _pyfftw.export_wisdom()[0]
+            if self.wisdom != old:
+                tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+                tmp.write_bytes(self.wisdom)
+                os.replace(tmp, path)
+
+    def empty(self, shape):
+        """A zeroed real array aligned for the plans (the right-hand-side buffers)."""
+        a = _pyfftw.empty_aligned(shape, dtype="float64")
+        a[...] = 0.0
+        return a
+
+    def forward(self, ru, rv):
+        """Transforms of ru, rv (aligned (ny, nx) arrays, left intact) into the two internal
+        coefficient arrays, which stay valid until the next call."""
+        fx, fy = self._fx, self._fy
+        for r, h in ((ru, self._uh), (rv, self._vh)):
+            fx.update_arrays(r, h)
+            fx.execute()
+            fy.update_arrays(h, h)
+            fy.execute()
+        return self._uh, self._vh
+
+    def inverse(self, uh, vh):
+        """Unnormalised inverse transforms of uh, vh (consumed) as new aligned arrays."""
+        out = []
+        iy, ix = self._iy, self._ix
+        for h in (uh, vh):
+            iy.update_arrays(h, h)
+            iy.execute()
+            o = _pyfftw.empty_aligned((self.ny, self.nx), dtype="float64")
+            ix.update_arrays(h, o)
+            ix.execute()
+            out.append(o)
+        return out[0], out[1]
+
+
+def make_fft(grid, fft="auto"):
+    """The FFT backend object for `grid`: 'fftw', 'scipy' or 'auto' (:func:`default_fft`)."""
+    if fft == "auto":
+        fft = default_fft()
+    if fft == "fftw":
+        return FFTWTransforms(grid)
+    if fft == "scipy":
+        return SciPyFFT(grid)
+    raise LampreyError(f"unknown FFT backend {fft!r}: use 'fftw', 'scipy' or 'auto'")
+
+
 def _irfft2(a, nx):
     """scipy.fft.irfft2(a, s=(ny, nx)) computed as ifft along y then irfft along x, both
     allowed to overwrite their input (a is consumed): the same transform, ~25% faster here
@@ -248,9 +432,12 @@ class FluidSolver:
     kappa : the κ of the advection scheme (1/3: third-order upwind-biased; 0: Fromm;
         −1: second-order upwind; 1: centred, not wiggle-free at high cell Re)
     backend : 'cython' (default) or 'numpy' (the reference)
+    fft : the FFT library of the step: 'fftw' (FFTW through pyFFTW), 'scipy' (scipy.fft), or
+        'auto' (FFTW where pyFFTW is installed). The NumPy reference always uses scipy.fft.
+        The two agree to round-off (≈1e-15 relative).
     """
 
-    def __init__(self, grid, rho=1.0, mu=0.01, kappa=1.0 / 3.0, backend="cython"):
+    def __init__(self, grid, rho=1.0, mu=0.01, kappa=1.0 / 3.0, backend="cython", fft="auto"):
         if backend not in ("cython", "numpy"):
             raise LampreyError(f"backend must be 'cython' or 'numpy', got {backend!r}")
         if backend == "cython" and _fluid is None:
@@ -270,8 +457,9 @@ class FluidSolver:
         self.v = np.zeros(shp)
         self.nu_old = np.zeros(shp)
         self.nv_old = np.zeros(shp)
-        self._ru = np.zeros(shp)
-        self._rv = np.zeros(shp)
+        self.fft = make_fft(grid, "scipy" if backend == "numpy" else fft)
+        self._ru = self.fft.empty(shp)
+        self._rv = self.fft.empty(shp)
         self._rowbuf = np.zeros(9 * (grid.nx + 4))
         self._factors_dt = None  # dt of the cached spectral factors
         self.dt_old = 0.0  # 0: no previous advection term (first step is forward Euler)
@@ -309,6 +497,9 @@ class FluidSolver:
             "nstep": np.int64(self.nstep),
             "grid": np.array([self.grid.nx, self.grid.ny, self.grid.h]),
             "fluid_params": np.array([self.rho, self.mu, self.kappa]),
+            "fft": np.array(self.fft.name),
+            # the FFTW plans used (bytes), so that a restored state is planned the same way
+            "fft_wisdom": np.frombuffer(getattr(self.fft, "wisdom", b""), dtype=np.uint8).copy(),
         }
 
     def load_state(self, d):
@@ -322,6 +513,10 @@ class FluidSolver:
                                f"{(self.rho, self.mu, self.kappa)}")
         for k in ("u", "v", "nu_old", "nv_old"):
             setattr(self, k, np.array(d[k], dtype=float, copy=True).reshape(self.grid.shape))
+        if self.fft.name == "fftw" and "fft_wisdom" in d and str(np.asarray(d.get("fft", ""))) == "fftw":
+            w = np.asarray(d["fft_wisdom"], dtype=np.uint8).tobytes()
+            if w and w != self.fft.wisdom:
+                self.fft.plan(w)
         self.dt_old = float(d["dt_old"])
         self.t = float(d["t"])
         self.nstep = int(d["nstep"])
@@ -391,22 +586,23 @@ class FluidSolver:
         if dt is None:
             raise LampreyError("end_step called without begin_step")
         g = self.grid
-        uh = sfft.rfft2(self._ru, workers=1)
-        vh = sfft.rfft2(self._rv, workers=1)
+        uh, vh = self.fft.forward(self._ru, self._rv)
         if self.backend == "cython":
             if self._factors_dt != dt:
                 nk = g.nx // 2 + 1
                 self._S = np.empty((g.ny, nk))
                 self._Q = np.empty((g.ny, nk))
                 _fluid.spectral_factors(g.ax, g.ay, 1.0 / dt, 0.5 * self.nu, self._S, self._Q)
+                if self.fft.scale != 1.0:   # the solve is linear in (S, Q): the FFT's normalisation
+                    self._S *= self.fft.scale
+                    self._Q *= self.fft.scale
                 self._factors_dt = dt
             # the real factors precomputed per dt: in the step the divisions of the on-the-fly
             # solve (_fluid.spectral_solve) cost more than reading the tables (0.27 vs 0.15 ms)
             _fluid.spectral_solve_cached(uh, vh, g.ax, g.ay, self._S, self._Q)
         else:
             uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
-        self.u = _irfft2(uh, g.nx)
-        self.v = _irfft2(vh, g.nx)
+        self.u, self.v = self.fft.inverse(uh, vh)
         # a non-finite value anywhere reaches every point through the FFTs: one row suffices
         finite = bool(np.isfinite(self.u[0].sum() + self.v[0].sum()))
         self.dt_old = dt
@@ -416,26 +612,28 @@ class FluidSolver:
         return finite
 
 
-def fft_floor(grid, rounds=10, arrays=None, per_round=20):
-    """Time (ms) of the FFTs one fluid step performs: 2 rfft2 + 2 inverse (:func:`_irfft2`)
-    on (ny, nx) arrays, the same calls as :meth:`FluidSolver.end_step`: the mean over a round
-    of `per_round` repetitions, best of `rounds` rounds. `arrays`: the two (ny, nx) arrays to
+def fft_floor(grid, rounds=10, arrays=None, per_round=20, fft="scipy"):
+    """Time (ms) of the FFTs one fluid step performs: two forward and two inverse transforms
+    of (ny, nx) arrays, the same calls as :meth:`FluidSolver.end_step` (``fft``: a backend
+    name or a solver's backend object, e.g. ``solver.fft``): the mean over a round of
+    `per_round` repetitions, best of `rounds` rounds. `arrays`: the two (ny, nx) arrays to
     transform (e.g. a solver's right-hand side buffers, so that the floor is measured on the
     step's own arrays); default random."""
     import time
 
+    tr = make_fft(grid, fft) if isinstance(fft, str) else fft
     if arrays is None:
-        a = np.random.default_rng(0).standard_normal(grid.shape)
-        b = a.copy()
+        a = tr.empty(grid.shape)
+        a[...] = np.random.default_rng(0).standard_normal(grid.shape)
+        b = tr.empty(grid.shape)
+        b[...] = a
     else:
         a, b = arrays
     best = np.inf
     for _ in range(max(1, rounds)):
         t0 = time.perf_counter()
         for _ in range(per_round):
-            ah = sfft.rfft2(a, workers=1)
-            bh = sfft.rfft2(b, workers=1)
-            _irfft2(ah, grid.nx)
-            _irfft2(bh, grid.nx)
+            ah, bh = tr.forward(a, b)
+            tr.inverse(ah, bh)
         best = min(best, (time.perf_counter() - t0) / per_round)
     return best * 1e3

@@ -29,6 +29,14 @@ from . import store
 from .errors import LampreyError
 
 FINAL_STATE_FILE = "final_state.npz"
+
+
+def is_state_key(k):
+    """Whether key `k` of a checkpoint or final-state file is part of the state that a resumed
+    run must reproduce bit for bit: not the checksum, the wall-clock times, or the FFTW wisdom
+    (the record of every FFT plan the process measured, other grid sizes included; the plans
+    of the run's own grid come from it and are the same)."""
+    return k != "checksum" and not k.startswith("runner__wall") and not k.endswith("fft_wisdom")
 STARTED_FILE = "started.json"  #: the source commit a run started from
 
 

@@ -99,7 +99,7 @@ class Swimmer:
         self._cK = self.beta * b.structure.link_K
         if 0 < self.tau_v < self.dt:
             raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
-        fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu)
+        fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu, fft=fc.fft)
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
                                max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain)
         if check_dt:

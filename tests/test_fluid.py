@@ -1,5 +1,7 @@
 """The periodic MAC Navier-Stokes solver (lampreyib.fluid): divergence, convergence, the
 advection scheme at high cell Reynolds number, Cython = NumPy reference, exact restore."""
+import os
+
 import numpy as np
 import pytest
 import scipy.fft as sfft
@@ -232,3 +234,103 @@ def test_bad_input():
         FluidSolver(Grid(8, 8, 0.1), backend="fortran")
     with pytest.raises(LampreyError):
         taylor_green(Grid(8, 16, 0.1), 0.0, 0.01)
+
+
+# -- the FFT backends ---------------------------------------------------------------------
+
+needs_fftw = pytest.mark.skipif(not fluid.fftw_available(), reason="pyFFTW not installed")
+
+_FFTW_SCRIPT = r"""
+import sys, numpy as np
+from lampreyib.fluid import FluidSolver, Grid
+g = Grid(96, 40, 0.05)
+rng = np.random.default_rng(7)
+s = FluidSolver(g, rho=1.0, mu=0.01, fft="fftw")
+fu, fv = rng.standard_normal(g.shape), rng.standard_normal(g.shape)
+if sys.argv[2] == "restore":
+    with np.load(sys.argv[3]) as z:
+        s.load_state(dict(z))
+else:
+    s.set_velocity(rng.standard_normal(g.shape), rng.standard_normal(g.shape))
+    s.project()
+for k in range(int(sys.argv[4])):
+    s.step(0.002, fu, fv)
+np.savez(sys.argv[1], **s.state_dict())
+"""
+
+
+@needs_fftw
+def test_fftw_and_scipy_backends_agree():
+    """The same 30 forced steps with FFTW and with scipy.fft: the velocities agree to 1e-12
+    relative (round-off growing through the steps), and both are divergence-free to 1e-13."""
+    g = Grid(64, 48, 0.1)
+    sols = []
+    for fft in ("fftw", "scipy"):
+        s, rng = random_state(g)
+        s2 = FluidSolver(g, rho=1.3, mu=0.02, fft=fft)
+        s2.load_state(s.state_dict())
+        sols.append(s2)
+        assert s2.fft.name == fft
+    rng = np.random.default_rng(1)
+    fu, fv = rng.standard_normal(g.shape), rng.standard_normal(g.shape)
+    for _ in range(30):
+        for s in sols:
+            s.step(0.01, fu, fv)
+            assert np.abs(s.divergence()).max() * g.h / np.abs(s.u).max() < 1e-13
+    a, b = sols
+    scale = np.abs(b.u).max()
+    assert np.abs(a.u - b.u).max() < 1e-12 * scale and np.abs(a.v - b.v).max() < 1e-12 * scale
+    assert np.abs(a.u - b.u).max() > 0.0   # two different FFT libraries, not one of them twice
+
+
+@needs_fftw
+def test_fftw_plans_reproduce_across_processes(tmp_path):
+    """Three processes. A plans FFTW (measuring, and keeping the choice in a wisdom file),
+    steps 6 times and saves its state at step 3 and 6. B plans from the same wisdom file and
+    reproduces A's 6 steps bit for bit. C, with an empty wisdom file of its own, restores A's
+    state at step 3 (planning from the wisdom stored in it) and reproduces A's step 6 bit for
+    bit."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, LAMPREYIB_FFTW_WISDOM=str(tmp_path / "w1"))
+    script = tmp_path / "s.py"
+    script.write_text(_FFTW_SCRIPT)
+
+    def go(out, mode, src, n, env):
+        r = subprocess.run([sys.executable, str(script), str(out), mode, str(src), str(n)], env=env,
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+
+    go(tmp_path / "a3.npz", "new", "-", 3, env)
+    go(tmp_path / "a6.npz", "restore", tmp_path / "a3.npz", 3, env)
+    assert (tmp_path / "w1").stat().st_size > 0
+    go(tmp_path / "b6.npz", "new", "-", 6, env)
+    env2 = dict(os.environ, LAMPREYIB_FFTW_WISDOM=str(tmp_path / "w2"))
+    go(tmp_path / "c6.npz", "restore", tmp_path / "a3.npz", 3, env2)
+    with np.load(tmp_path / "a6.npz") as a, np.load(tmp_path / "b6.npz") as b, np.load(tmp_path / "c6.npz") as c:
+        for k in ("u", "v", "nu_old", "nv_old"):
+            assert np.array_equal(a[k], b[k]), k
+            assert np.array_equal(a[k], c[k]), k
+        assert str(a["fft"]) == "fftw"
+
+
+def test_fft_backend_choice_and_errors(monkeypatch):
+    from lampreyib.config import profile
+
+    g = Grid(16, 16, 0.1)
+    cfg = profile("quick")
+    assert FluidSolver(g, fft="scipy").fft.name == "scipy"
+    assert FluidSolver(g, backend="numpy", fft="auto").fft.name == "scipy"   # the reference: scipy.fft
+    with pytest.raises(LampreyError, match="unknown FFT backend"):
+        FluidSolver(g, fft="fftpack")
+    monkeypatch.setattr(fluid, "_pyfftw", None)
+    assert FluidSolver(g, fft="auto").fft.name == "scipy"
+    with pytest.raises(LampreyError, match="pyFFTW"):
+        FluidSolver(g, fft="fftw")
+    cfg.fluid.fft = "fftw"
+    with pytest.raises(LampreyError, match="pyFFTW"):
+        cfg.validate()
+    cfg.fluid.fft = "mkl"
+    with pytest.raises(LampreyError, match="fluid.fft"):
+        cfg.validate()

@@ -84,7 +84,7 @@ def test_interrupted_then_resumed_is_bit_identical(tmp_path):
     a, b = final(tmp_path / "ref"), final(tmp_path / "b")
     assert set(a) == set(b)
     for k in a:
-        if k != "checksum" and not k.startswith("runner__wall"):
+        if sim.is_state_key(k):
             assert np.array_equal(a[k], b[k]), k
     ra, rb = store.Run(tmp_path / "ref"), store.Run(tmp_path / "b")
     for g in ("nodes", "vorticity"):
@@ -124,7 +124,7 @@ def test_sigkill_then_resume(tmp_path, n_chunks, extra):
     run(tmp_path / "ref", cfg)
     a, b = final(tmp_path / "ref"), final(out)
     for k in a:
-        if k != "checksum" and not k.startswith("runner__wall"):
+        if sim.is_state_key(k):
             assert np.array_equal(a[k], b[k]), k
 
 

@@ -8,7 +8,7 @@ import pytest
 from lampreyib import sweep as sw
 from lampreyib.config import profile
 from lampreyib.errors import LampreyError
-from lampreyib.simulation import FINAL_STATE_FILE, Runner
+from lampreyib.simulation import FINAL_STATE_FILE, is_state_key, Runner
 from lampreyib.swimmer import Swimmer
 
 T = 0.05
@@ -16,7 +16,7 @@ T = 0.05
 
 def final(d):
     with np.load(d / FINAL_STATE_FILE) as z:
-        return {k: z[k] for k in z.files if k != "checksum" and not k.startswith("runner__wall")}
+        return {k: z[k] for k in z.files if is_state_key(k)}
 
 
 def test_local_processes_skip_and_resume(tmp_path):

@@ -10,7 +10,7 @@ import pytest
 
 from lampreyib import store
 from lampreyib.config import profile
-from lampreyib.simulation import FINAL_STATE_FILE, Runner
+from lampreyib.simulation import FINAL_STATE_FILE, is_state_key, Runner
 from lampreyib.swimmer import Swimmer
 
 
@@ -46,7 +46,7 @@ def test_internal_forces_sum_to_zero_force_and_torque():
 
 def final(d):
     with np.load(d / FINAL_STATE_FILE) as z:
-        return {k: z[k] for k in z.files if k != "checksum" and not k.startswith("runner__wall")}
+        return {k: z[k] for k in z.files if is_state_key(k)}
 
 
 def test_resume_is_bit_identical(tmp_path):
