@@ -66,17 +66,20 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
            "wavelength_L": k["wavelength_L"], "wave_speed_Ls": k["wave_speed_Ls"], "phase_lag": k["phase_lag"],
            "CoT": P / (U * mass) * en.ERG_TO_MJ, "CP": P / p_drag, "P_erg_s": P, "omega": omega,
            "W_pos": float(dWp), "W_neg": float(dWn),
-           **_mrate_split(ws, i0, i1, omega, dur, U, mass),
+           **_split(ws, "mrate", i0, i1, omega, dur, U, mass),
+           **_split(ws, "win", i0, i1, omega, dur, U, mass),
            "sim_time_s": run.provenance.get("sim_time_s", t_end), "wall_s": run.provenance.get("wall_s")}
     return out
 
 
-def _mrate_split(ws, i0, i1, omega, dur, U, mass):
-    """W_pos_mrate, W_neg_mrate (the work split at the length rate the muscles see, see
-    :meth:`lampreyib.swimmer.Swimmer._forces`) and the CoT they give, where the run has them."""
-    if "W_pos_mrate" not in ws:
+def _split(ws, name, i0, i1, omega, dur, U, mass):
+    """W_pos_<name>, W_neg_<name> and the CoT they give (CoT_<name>), where the run has that
+    split: 'mrate', the split at the length rate the muscles see (see
+    :meth:`lampreyib.swimmer.Swimmer._forces`); 'win', the exact net work of each segment
+    split over the 10-ms sampling intervals (:func:`lampreyib.store.window_split`)."""
+    if f"W_pos_{name}" not in ws:
         return {}
-    wp = float(ws["W_pos_mrate"][i1] - ws["W_pos_mrate"][i0])
-    wn = float(ws["W_neg_mrate"][i1] - ws["W_neg_mrate"][i0])
-    return {"W_pos_mrate": wp, "W_neg_mrate": wn,
-            "CoT_mrate": (wp + omega * abs(wn)) / dur / (U * mass) * en.ERG_TO_MJ}
+    wp = float(ws[f"W_pos_{name}"][i1] - ws[f"W_pos_{name}"][i0])
+    wn = float(ws[f"W_neg_{name}"][i1] - ws[f"W_neg_{name}"][i0])
+    return {f"W_pos_{name}": wp, f"W_neg_{name}": wn,
+            f"CoT_{name}": (wp + omega * abs(wn)) / dur / (U * mass) * en.ERG_TO_MJ}

@@ -258,3 +258,51 @@ def markdown(rows):
         out += f"| {r['quantity']} | {r['paper_text']} | {_fmt(r['ours'])} | {r['section']} | {r['note']} |\n"
     return out
 
+
+
+#: the quantities compared between two sets of runs of the same codes
+REPLICATE_METRICS = ("U_Ls", "A_L", "wavelength_L", "phase_lag", "CoT", "CP", "CoT_win")
+
+
+def compare_replicates(res_a, res_b, metrics=REPLICATE_METRICS):
+    """Two independent sets of runs of the same codes (``{code: analyze() dict}`` each, e.g.
+    the study and a replicate whose FFTs differ in round-off): per code the ratio b/a of each
+    metric, and per metric the spread over the codes present in both: the median and the
+    largest |log(b/a)| written as factors (exp of them, ≥ 1), and the mean log ratio as a
+    factor (a systematic difference between the sets). Metrics missing from either set of a
+    code are skipped for that code. Returns (rows, summary):
+    rows = [{code, metric: (a, b, b/a)}], summary = {metric: {n, median_factor, max_factor,
+    max_code, mean_ratio}}."""
+    codes = [c for c in ALL if c in res_a and c in res_b]
+    rows, logs = [], {m: {} for m in metrics}
+    for c in codes:
+        r = {"code": c}
+        for m in metrics:
+            a, b = res_a[c].get(m), res_b[c].get(m)
+            if a is None or b is None or not (np.isfinite(a) and np.isfinite(b)) or a == 0:
+                continue
+            r[m] = (float(a), float(b), float(b / a))
+            if a > 0 and b > 0:
+                logs[m][c] = float(np.log(b / a))
+        rows.append(r)
+    summary = {}
+    for m, d in logs.items():
+        if not d:
+            continue
+        v = np.array(list(d.values()))
+        worst = max(d, key=lambda k: abs(d[k]))
+        summary[m] = {"n": int(v.size), "median_factor": float(np.exp(np.median(np.abs(v)))),
+                      "max_factor": float(np.exp(np.abs(v).max())), "max_code": worst,
+                      "mean_ratio": float(np.exp(v.mean()))}
+    return rows, summary
+
+
+def rank_agreement(res_a, res_b, metric):
+    """Spearman rank correlation of `metric` over the codes in both sets, and n."""
+    from scipy.stats import spearmanr
+
+    codes = [c for c in ALL if c in res_a and c in res_b and metric in res_a[c] and metric in res_b[c]]
+    if len(codes) < 3:
+        return None, len(codes)
+    rho = spearmanr([res_a[c][metric] for c in codes], [res_b[c][metric] for c in codes]).statistic
+    return float(rho), len(codes)

@@ -214,11 +214,30 @@ class Run:
         return group in self.groups
 
 
+def window_split(W_pos, W_neg):
+    """The work split by sign over the sampling intervals instead of over steps: from the
+    cumulative per-step split per segment (arrays (samples, segments)), the exact net work of
+    each segment in each interval between samples, its positive and negative parts summed over
+    the segments and accumulated. Returns the cumulative totals (W_pos_win, W_neg_win), 0 at
+    the first sample, whose sum is the exact net work. At the swimmer's energy rate (100 Hz)
+    the interval is 10 ms: the grid-scale jitter of the link rate (periods of a few steps)
+    cancels inside an interval, and the work loop (1 s) is resolved."""
+    net = np.asarray(W_pos, dtype=np.float64) + np.asarray(W_neg, dtype=np.float64)
+    d = np.diff(net, axis=0)
+    zero = np.zeros(1)
+    wp = np.concatenate([zero, np.cumsum(np.maximum(d, 0.0).sum(axis=1))])
+    wn = np.concatenate([zero, np.cumsum(np.minimum(d, 0.0).sum(axis=1))])
+    return wp, wn
+
+
 def work_splits(energy, total=False):
     """The cumulative work of a run's ``energy`` group under its standard names: ``W_pos``,
     ``W_neg`` (split by sign at each step's link rate) and, where recorded, ``W_pos_mrate``,
-    ``W_neg_mrate`` (split at the length rate the muscles see; totals over the segments). With
-    ``total`` the per-step split is summed over the segments too.
+    ``W_neg_mrate`` (split at the length rate the muscles see; totals over the segments), and
+    ``W_pos_win``, ``W_neg_win`` (the exact net work of each segment split by sign over the
+    sampling intervals, :func:`window_split`; totals; from runs that store the per-step split
+    per segment, and from their compact form). With ``total`` the per-step split is summed
+    over the segments too.
 
     Runs written from commit 44454d9 until the names changed (2026-12-14) hold the split at the
     muscles' rate as ``W_pos``/``W_neg`` and the per-step split as ``W_pos_raw``/``W_neg_raw``."""
@@ -232,6 +251,10 @@ def work_splits(energy, total=False):
             out["W_pos_mrate"], out["W_neg_mrate"] = energy["W_pos_mrate"], energy["W_neg_mrate"]
         mrate_per_segment = False
     out = {k: np.asarray(v) for k, v in out.items()}
+    if "W_pos_win" in energy:
+        out["W_pos_win"], out["W_neg_win"] = np.asarray(energy["W_pos_win"]), np.asarray(energy["W_neg_win"])
+    elif not mrate_per_segment and out["W_pos"].ndim == 2:
+        out["W_pos_win"], out["W_neg_win"] = window_split(out["W_pos"], out["W_neg"])
     if mrate_per_segment and out["W_pos_mrate"].ndim == 2:
         out["W_pos_mrate"], out["W_neg_mrate"] = out["W_pos_mrate"].sum(axis=1), out["W_neg_mrate"].sum(axis=1)
     if total:

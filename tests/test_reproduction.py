@@ -77,3 +77,24 @@ def test_rows_from_the_stored_runs():
     assert rows["CoT_max"]["ours"] in have
     md = R.markdown(list(rows.values()))
     assert md.count("\n") == len(R.PAPER) + 2
+
+
+def test_compare_replicates_known_answer():
+    """Set b is set a with U scaled by 2 for one code and by 1/1.5 for another: the factors
+    are 2 (largest, that code) and the median of |log| over the codes; CoT equal everywhere."""
+    from lampreyib.codes import ALL
+
+    a = {c: {"U_Ls": 0.1 + 0.01 * i, "CoT": 1.0 + i} for i, c in enumerate(ALL)}
+    b = {c: dict(v) for c, v in a.items()}
+    b["VLWσ"]["U_Ls"] *= 2.0
+    b["000S"]["U_Ls"] /= 1.5
+    del b["0000"]
+    rows, s = R.compare_replicates(a, b, metrics=("U_Ls", "CoT"))
+    assert len(rows) == 23
+    assert s["U_Ls"]["n"] == 23 and s["U_Ls"]["max_code"] == "VLWσ"
+    assert abs(s["U_Ls"]["max_factor"] - 2.0) < 1e-12
+    assert abs(s["U_Ls"]["median_factor"] - 1.0) < 1e-12        # 21 of 23 unchanged
+    assert abs(s["U_Ls"]["mean_ratio"] - np.exp((np.log(2) - np.log(1.5)) / 23)) < 1e-12
+    assert s["CoT"]["max_factor"] == 1.0
+    rho, n = R.rank_agreement(a, b, "CoT")
+    assert n == 23 and abs(rho - 1.0) < 1e-12

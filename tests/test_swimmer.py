@@ -187,5 +187,32 @@ def test_work_splits_reads_both_layouts():
                             total=True)
     for k in ("W_pos", "W_neg", "W_pos_mrate", "W_neg_mrate"):
         np.testing.assert_allclose(new[k], old[k], rtol=1e-14)
+    for k in ("W_pos_win", "W_neg_win"):   # only the new layout holds the per-step split per segment
+        assert k in new and k not in old
     plain = store.work_splits({"W_pos": a, "W_neg": b})
-    assert set(plain) == {"W_pos", "W_neg"} and plain["W_pos"].shape == (5, 3)
+    assert set(plain) == {"W_pos", "W_neg", "W_pos_win", "W_neg_win"} and plain["W_pos"].shape == (5, 3)
+    np.testing.assert_allclose(plain["W_pos_win"][-1] + plain["W_neg_win"][-1], (a + b)[-1].sum() - (a + b)[0].sum(),
+                               rtol=1e-13)
+
+
+def test_window_split_known_answer():
+    """Per-step work of two segments: a 1-s sine (opposite phases) plus a jitter of ±J that
+    alternates every step. Split per step, the jitter adds ≈ J per step to each part; split over
+    10-ms sampling intervals (100 steps, sign changes on interval boundaries) it cancels, and
+    the parts are those of the sines alone, to round-off. The net work is the same in both."""
+    dt, A, J = 1e-4, 2.0, 5.0
+    n = 20000
+    t = (np.arange(n) + 0.5) * dt
+    smooth = A * dt * np.column_stack([np.sin(2 * np.pi * t), -np.sin(2 * np.pi * t)])
+    jit = J * dt * np.where(np.arange(n) % 2 == 0, 1.0, -1.0)[:, None] * np.ones((1, 2))
+    p = smooth + jit
+    zero = np.zeros((1, 2))
+    Wp = np.concatenate([zero, np.cumsum(np.maximum(p, 0), axis=0)])[::100]
+    Wn = np.concatenate([zero, np.cumsum(np.minimum(p, 0), axis=0)])[::100]
+    wp, wn = store.window_split(Wp, Wn)
+    exact_pos = np.maximum(smooth, 0).sum()
+    assert abs(wp[-1] - exact_pos) < 1e-12 * exact_pos
+    assert abs(wn[-1] + np.maximum(-smooth, 0).sum()) < 1e-12 * exact_pos
+    assert abs(exact_pos - 2 * 2 * A / np.pi) < 1e-6 * exact_pos     # ∫ of the sines' positive parts, 2 s
+    assert Wp[-1].sum() > 2.0 * wp[-1]                              # the per-step split counts the jitter
+    np.testing.assert_allclose(wp[-1] + wn[-1], Wp[-1].sum() + Wn[-1].sum(), rtol=1e-12, atol=1e-12)
