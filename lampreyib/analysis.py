@@ -9,7 +9,7 @@ import numpy as np
 from . import energetics as en
 from . import kinematics as kin
 from .errors import LampreyError
-from .store import Run, work_splits
+from .store import Run, pool_groups, work_splits
 
 
 def analysis_window(t_end, period=1.0, skip_cycles=6):
@@ -52,7 +52,10 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
     k = kin.summary(tn, Xm, L, t0, t1, frequency=f, nu=nu, v_act=v_act, com=com_n, tail=Xm[:, -1])
     # energetics from the cumulative work per segment (exact, integrated every step)
     i0, i1 = int(np.argmin(np.abs(te - t0))), int(np.argmin(np.abs(te - t1)))
-    ws = work_splits(energy)
+    groups = None   # the stretches of body over which the windowed split pools the work
+    if getattr(energy["W_pos"], "ndim", 1) == 2 and "side" in static and "s_muscle" in static:
+        groups = pool_groups(static["side"], static["s_muscle"], float(meta.get("grid", {}).get("h", np.nan)))
+    ws = work_splits(energy, groups=groups)
     dWp = np.sum(ws["W_pos"][i1] - ws["W_pos"][i0])
     dWn = np.sum(ws["W_neg"][i1] - ws["W_neg"][i0])
     dur = float(te[i1] - te[i0])
@@ -75,8 +78,8 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
 def _split(ws, name, i0, i1, omega, dur, U, mass):
     """W_pos_<name>, W_neg_<name> and the CoT they give (CoT_<name>), where the run has that
     split: 'mrate', the split at the length rate the muscles see (see
-    :meth:`lampreyib.swimmer.Swimmer._forces`); 'win', the exact net work of each segment
-    split over the 10-ms sampling intervals (:func:`lampreyib.store.window_split`)."""
+    :meth:`lampreyib.swimmer.Swimmer._forces`); 'win', the exact net work split by sign
+    over the 10-ms sampling intervals and 2h stretches of body (:func:`lampreyib.store.window_split`)."""
     if f"W_pos_{name}" not in ws:
         return {}
     wp = float(ws[f"W_pos_{name}"][i1] - ws[f"W_pos_{name}"][i0])

@@ -306,3 +306,54 @@ def rank_agreement(res_a, res_b, metric):
         return None, len(codes)
     rho = spearmanr([res_a[c][metric] for c in codes], [res_b[c][metric] for c in codes]).statistic
     return float(rho), len(codes)
+
+
+def separation(run_a, run_b):
+    """How two runs of the same swimmer drift apart: the times of run a's energy samples (up
+    to the shorter run's end) and the distance between the two centres of mass there (same
+    units as the runs, cm). Runs: paths or :class:`lampreyib.store.Run`."""
+    from .store import Run
+
+    ea = (run_a if isinstance(run_a, Run) else Run(run_a))["energy"]
+    eb = (run_b if isinstance(run_b, Run) else Run(run_b))["energy"]
+    ta, tb = np.asarray(ea["t"]), np.asarray(eb["t"])
+    t = ta[ta <= tb[-1] + 1e-9]
+    ca, cb = np.asarray(ea["com"])[: t.size], np.asarray(eb["com"])
+    cbi = np.column_stack([np.interp(t, tb, cb[:, 0]), np.interp(t, tb, cb[:, 1])])
+    return t, np.hypot(*(ca - cbi).T)
+
+
+def growth_rate(t, d, lo=1e-8, hi=1e-3):
+    """The exponential growth rate (1/s) of a separation d(t): the least-squares slope of
+    log d over the samples with lo ≤ d ≤ hi (from the first time d reaches lo to the first
+    time it reaches hi), and that time span. None if fewer than 5 samples qualify."""
+    t, d = np.asarray(t, float), np.asarray(d, float)
+    above_lo = np.flatnonzero(d >= lo)
+    above_hi = np.flatnonzero(d >= hi)
+    if above_lo.size == 0:
+        return None, None
+    i0 = above_lo[0]
+    i1 = above_hi[0] if above_hi.size else d.size - 1
+    sel = np.arange(i0, i1 + 1)
+    sel = sel[d[sel] > 0]
+    if sel.size < 5:
+        return None, None
+    slope = np.polyfit(t[sel], np.log(d[sel]), 1)[0]
+    return float(slope), (float(t[sel[0]]), float(t[sel[-1]]))
+
+
+def headings(run, every=1.0):
+    """The swimming direction over successive intervals of ``every`` seconds: (interval starts,
+    angles in degrees of the centre of mass's displacement, measured from −x, the direction
+    the swimmer starts out in, counter-clockwise; unwrapped)."""
+    from .store import Run
+
+    e = (run if isinstance(run, Run) else Run(run))["energy"]
+    t, com = np.asarray(e["t"]), np.asarray(e["com"])
+    starts = np.arange(0.0, t[-1] - every + 1e-9, every)
+    ang = []
+    for t0 in starts:
+        i, j = int(np.argmin(np.abs(t - t0))), int(np.argmin(np.abs(t - t0 - every)))
+        d = com[j] - com[i]
+        ang.append(np.arctan2(-d[1], -d[0]))
+    return starts, np.degrees(np.unwrap(np.array(ang)))

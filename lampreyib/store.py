@@ -214,30 +214,85 @@ class Run:
         return group in self.groups
 
 
-def window_split(W_pos, W_neg):
-    """The work split by sign over the sampling intervals instead of over steps: from the
-    cumulative per-step split per segment (arrays (samples, segments)), the exact net work of
-    each segment in each interval between samples, its positive and negative parts summed over
-    the segments and accumulated. Returns the cumulative totals (W_pos_win, W_neg_win), 0 at
-    the first sample, whose sum is the exact net work. At the swimmer's energy rate (100 Hz)
-    the interval is 10 ms: the grid-scale jitter of the link rate (periods of a few steps)
-    cancels inside an interval, and the work loop (1 s) is resolved."""
+#: the stretch of body (in grid spacings h) over which window_split pools the segments' work
+POOL_H = 2.0
+
+
+def pool_groups(side, s_muscle, h, pool_h=POOL_H):
+    """Labels that group the muscle segments into consecutive stretches of ``pool_h`` grid
+    spacings along each side (segments are about h/5 long, so 2h holds about ten)."""
+    side = np.asarray(side)
+    s_muscle = np.asarray(s_muscle, dtype=np.float64)
+    lab = np.zeros(side.size, dtype=np.int64)
+    base = 0
+    for sd in np.unique(side):
+        idx = np.flatnonzero(side == sd)
+        k = np.floor((s_muscle[idx] - s_muscle[idx].min()) / (pool_h * h) + 1e-9).astype(np.int64)
+        lab[idx] = base + k
+        base += int(k.max()) + 1
+    return lab
+
+
+def window_split(W_pos, W_neg, groups=None):
+    """The work split by sign over the sampling intervals and stretches of body instead of
+    over time steps and single segments. From the cumulative per-step split per segment
+    (arrays (samples, segments)): the exact net work of each segment in each interval between
+    samples, summed over the segments of each group (``groups``: a label per segment, see
+    :func:`pool_groups`; None: every segment alone), split into positive and negative parts,
+    summed and accumulated. Returns the cumulative totals (W_pos_win, W_neg_win), 0 at the
+    first sample, whose sum is the exact net work.
+
+    Why: a muscle link is a fifth of a grid cell long, and neighbouring links exchange work
+    back and forth at periods of a few to tens of milliseconds, a motion the grid does not
+    resolve; split per step and per segment, that exchange adds to both parts. Over 10-ms
+    intervals (the swimmer's energy rate, 100 Hz) and stretches of 2h it cancels: in a 10-s
+    VLWσ run the positive work over 6-10 s falls from the per-step split's value by about half
+    and stays there (a plateau) as the interval and the stretch grow (:func:`pooling_study`,
+    stored with the compact runs and shown in the book, *Energetics and kinematics*). The work
+    loop, 1 s long, is resolved to 1 %."""
     net = np.asarray(W_pos, dtype=np.float64) + np.asarray(W_neg, dtype=np.float64)
     d = np.diff(net, axis=0)
+    if groups is not None:
+        groups = np.asarray(groups)
+        if groups.shape != (d.shape[1],):
+            raise LampreyError(f"window_split: {groups.size} group labels for {d.shape[1]} segments")
+        _, inv = np.unique(groups, return_inverse=True)
+        pooled = np.zeros((d.shape[0], inv.max() + 1))
+        np.add.at(pooled.T, inv, d.T)
+        d = pooled
     zero = np.zeros(1)
     wp = np.concatenate([zero, np.cumsum(np.maximum(d, 0.0).sum(axis=1))])
     wn = np.concatenate([zero, np.cumsum(np.minimum(d, 0.0).sum(axis=1))])
     return wp, wn
 
 
-def work_splits(energy, total=False):
+def pooling_study(energy, static, h, t0, t1, intervals=(1, 2, 5), pools_h=(0.0, 0.5, 1.0, 2.0, 4.0)):
+    """The positive work over [t0, t1] of :func:`window_split` for intervals of ``intervals``
+    samples and stretches of ``pools_h`` grid spacings (0: single segments), from a run that
+    stores the per-step split per segment. Returns {interval_samples, pool_h, W_pos (table
+    [interval, pool]), W_pos_step (the per-step split), W_net (exact)}."""
+    t = np.asarray(energy["t"])
+    i0, i1 = int(np.argmin(np.abs(t - t0))), int(np.argmin(np.abs(t - t1)))
+    Wp = np.asarray(energy["W_pos"], dtype=np.float64)[i0:i1 + 1]
+    Wn = np.asarray(energy["W_neg"], dtype=np.float64)[i0:i1 + 1]
+    tab = np.zeros((len(intervals), len(pools_h)))
+    for a, k in enumerate(intervals):
+        for b, ph in enumerate(pools_h):
+            g = None if ph <= 0 else pool_groups(static["side"], static["s_muscle"], h, ph)
+            tab[a, b] = window_split(Wp[::k], Wn[::k], g)[0][-1]
+    return {"interval_samples": np.asarray(intervals), "pool_h": np.asarray(pools_h), "W_pos": tab,
+            "W_pos_step": float((Wp[-1] - Wp[0]).sum()), "W_net": float((Wp[-1] + Wn[-1] - Wp[0] - Wn[0]).sum()),
+            "window_s": np.array([t[i0], t[i1]])}
+
+
+def work_splits(energy, total=False, groups=None):
     """The cumulative work of a run's ``energy`` group under its standard names: ``W_pos``,
     ``W_neg`` (split by sign at each step's link rate) and, where recorded, ``W_pos_mrate``,
     ``W_neg_mrate`` (split at the length rate the muscles see; totals over the segments), and
-    ``W_pos_win``, ``W_neg_win`` (the exact net work of each segment split by sign over the
-    sampling intervals, :func:`window_split`; totals; from runs that store the per-step split
-    per segment, and from their compact form). With ``total`` the per-step split is summed
-    over the segments too.
+    ``W_pos_win``, ``W_neg_win`` (the exact net work split by sign over the sampling intervals
+    and, with ``groups`` (:func:`pool_groups`), stretches of body, :func:`window_split`;
+    totals; from runs that store the per-step split per segment, and from their compact
+    form). With ``total`` the per-step split is summed over the segments too.
 
     Runs written from commit 44454d9 until the names changed (2026-12-14) hold the split at the
     muscles' rate as ``W_pos``/``W_neg`` and the per-step split as ``W_pos_raw``/``W_neg_raw``."""
@@ -254,7 +309,7 @@ def work_splits(energy, total=False):
     if "W_pos_win" in energy:
         out["W_pos_win"], out["W_neg_win"] = np.asarray(energy["W_pos_win"]), np.asarray(energy["W_neg_win"])
     elif not mrate_per_segment and out["W_pos"].ndim == 2:
-        out["W_pos_win"], out["W_neg_win"] = window_split(out["W_pos"], out["W_neg"])
+        out["W_pos_win"], out["W_neg_win"] = window_split(out["W_pos"], out["W_neg"], groups)
     if mrate_per_segment and out["W_pos_mrate"].ndim == 2:
         out["W_pos_mrate"], out["W_neg_mrate"] = out["W_pos_mrate"].sum(axis=1), out["W_neg_mrate"].sum(axis=1)
     if total:
@@ -288,7 +343,16 @@ def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=Non
     e = run["energy"]
     g["energy"] = {"t": e["t"], "com": e["com"], "kinetic": e["kinetic"], "elastic": e["elastic"],
                    "muscle_power": e["muscle_power"]}
-    g["energy"].update(work_splits(e, total=True))
+    g["energy"].update(work_splits(e, total=True, groups=pool_groups(
+        st["side"], st["s_muscle"], float(run.metadata.get("grid", {}).get("h", np.nan)))))
+    if np.ndim(e["W_pos"]) == 2 and "W_pos_raw" not in e:   # per-step parts per segment: the pooling study
+        from .analysis import analysis_window
+
+        try:
+            w0, w1 = analysis_window(float(e["t"][-1]), float(run.config["activation"]["period"]))
+            g["work_pooling"] = pooling_study(e, st, float(run.metadata["grid"]["h"]), w0, w1)
+        except LampreyError:
+            pass   # too short to analyse
     m = run["muscle"]
     sel = np.ones(m["t"].shape, bool) if muscle_window is None else \
         (m["t"] >= muscle_window[0] - 1e-9) & (m["t"] <= muscle_window[1] + 1e-9)

@@ -98,3 +98,21 @@ def test_compare_replicates_known_answer():
     assert s["CoT"]["max_factor"] == 1.0
     rho, n = R.rank_agreement(a, b, "CoT")
     assert n == 23 and abs(rho - 1.0) < 1e-12
+
+
+def test_growth_rate_of_a_synthetic_separation():
+    """d(t) = 1e-12 e^{5t}, saturating at 1: the fitted rate is 5/s (to 1e-9) over the span
+    where 1e-8 ≤ d ≤ 1e-3; a separation that never reaches lo gives None."""
+    t = np.linspace(0, 10, 1001)
+    d = np.minimum(1e-12 * np.exp(5.0 * t), 1.0)
+    rate, span = R.growth_rate(t, d)
+    assert abs(rate - 5.0) < 1e-9
+    assert abs(span[0] - np.log(1e4) / 5) < 0.011 and abs(span[1] - np.log(1e9) / 5) < 0.011
+    assert R.growth_rate(t, np.full_like(t, 1e-10)) == (None, None)
+
+
+@needs_runs
+def test_separation_of_a_run_from_itself_is_zero():
+    c = _have()[0]
+    t, d = R.separation(R.run_path(c, ROOT), R.run_path(c, ROOT))
+    assert t.size > 10 and np.all(d == 0)

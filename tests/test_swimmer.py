@@ -10,6 +10,7 @@ import pytest
 
 from lampreyib import store
 from lampreyib.config import profile
+from lampreyib.errors import LampreyError
 from lampreyib.simulation import FINAL_STATE_FILE, is_state_key, Runner
 from lampreyib.swimmer import Swimmer
 
@@ -148,8 +149,12 @@ def test_compact_run_analyses_like_the_full_one(tmp_path):
     store.compact(tmp_path / "full", tmp_path / "compact")
     a = analyze(tmp_path / "full", skip_cycles=0)
     b = analyze(tmp_path / "compact", skip_cycles=0)
-    for k in ("U_Ls", "CoT", "CP", "W_pos", "W_neg", "Re", "W_pos_mrate", "W_neg_mrate", "CoT_mrate"):
+    for k in ("U_Ls", "CoT", "CP", "W_pos", "W_neg", "Re", "W_pos_mrate", "W_neg_mrate", "CoT_mrate",
+              "W_pos_win", "W_neg_win", "CoT_win"):
         assert b[k] == pytest.approx(a[k], rel=1e-9), k
+    # the windowed, pooled split: exact net work, and less positive work than the per-step split
+    assert a["W_pos_win"] + a["W_neg_win"] == pytest.approx(a["W_pos"] + a["W_neg"], rel=1e-9)
+    assert 0 < a["W_pos_win"] < a["W_pos"]
     for k in ("A_L", "St"):
         assert b[k] == pytest.approx(a[k], rel=0.02), k
     run = store.Run(tmp_path / "compact")
@@ -189,6 +194,10 @@ def test_work_splits_reads_both_layouts():
         np.testing.assert_allclose(new[k], old[k], rtol=1e-14)
     for k in ("W_pos_win", "W_neg_win"):   # only the new layout holds the per-step split per segment
         assert k in new and k not in old
+    # pooled over groups of segments: the same net work, at most the unpooled positive work
+    g = store.work_splits({"W_pos": a, "W_neg": b}, groups=np.array([0, 0, 1]))
+    assert g["W_pos_win"][-1] <= new["W_pos_win"][-1] + 1e-12
+    np.testing.assert_allclose(g["W_pos_win"] + g["W_neg_win"], new["W_pos_win"] + new["W_neg_win"], rtol=1e-13)
     plain = store.work_splits({"W_pos": a, "W_neg": b})
     assert set(plain) == {"W_pos", "W_neg", "W_pos_win", "W_neg_win"} and plain["W_pos"].shape == (5, 3)
     np.testing.assert_allclose(plain["W_pos_win"][-1] + plain["W_neg_win"][-1], (a + b)[-1].sum() - (a + b)[0].sum(),
@@ -216,3 +225,28 @@ def test_window_split_known_answer():
     assert abs(exact_pos - 2 * 2 * A / np.pi) < 1e-6 * exact_pos     # ∫ of the sines' positive parts, 2 s
     assert Wp[-1].sum() > 2.0 * wp[-1]                              # the per-step split counts the jitter
     np.testing.assert_allclose(wp[-1] + wn[-1], Wp[-1].sum() + Wn[-1].sum(), rtol=1e-12, atol=1e-12)
+
+
+def test_pooled_window_split_known_answer():
+    """Segments 0 and 1 (one stretch) exchange work: +q and −q every step; segment 2 (another
+    stretch) does +p. Pooled, the exchange cancels and the positive work is p's alone; per
+    segment it counts q. pool_groups puts segments 0.2 h apart into stretches of 2 h (ten
+    each), per side."""
+    n, q, p = 1000, 3.0, 0.5
+    steps = np.column_stack([np.full(n, q), np.full(n, -q), np.full(n, p)])
+    zero = np.zeros((1, 3))
+    Wp = np.concatenate([zero, np.cumsum(np.maximum(steps, 0), axis=0)])[::10]
+    Wn = np.concatenate([zero, np.cumsum(np.minimum(steps, 0), axis=0)])[::10]
+    wp, wn = store.window_split(Wp, Wn, groups=np.array([7, 7, 9]))
+    assert wp[-1] == pytest.approx(n * p, rel=1e-12) and wn[-1] == 0.0
+    wp1, _ = store.window_split(Wp, Wn)
+    assert wp1[-1] == pytest.approx(n * (p + q), rel=1e-12)
+    h = 0.5
+    side = np.r_[np.zeros(40, int), np.ones(40, int)]
+    s = np.r_[np.arange(40), np.arange(40)] * 0.2 * h + 1.0
+    lab = store.pool_groups(side, s, h, pool_h=2.0)
+    assert len(np.unique(lab)) == 8
+    for g in np.unique(lab):
+        assert (lab == g).sum() == 10 and len(np.unique(side[lab == g])) == 1
+    with pytest.raises(LampreyError):
+        store.window_split(Wp, Wn, groups=np.array([0, 1]))
