@@ -124,11 +124,23 @@ def heatmap(ax, table, key, title, unit):
     return im
 
 
-def make_figure(root=None, omega=0.2):
-    table = cot_table(root, omega)
+def mean_table(tables, keys=("CoT", "CP", "U_Ls")):
+    """{code: {key: geometric mean over the tables}} for the codes present in every table."""
+    codes = [c for c in ALL if all(c in t for t in tables)]
+    return {c: {k: float(np.exp(np.mean([np.log(t[c][k]) for t in tables]))) for k in keys} for c in codes}
+
+
+def make_figure(root=None, omega=0.2, roots=None):
+    """The figure from the runs under `root` (default: the data root), or, with ``roots``,
+    from the geometric mean over several sets of runs of the same codes."""
+    if roots:
+        table = mean_table([cot_table(r, omega) for r in roots])
+        miss = [c for c in ALL if c not in table]
+    else:
+        table = cot_table(root, omega)
+        miss = missing_codes(root)
     if not table:
-        raise LampreyError(f"no stored runs under {root or _common.data_root()}")
-    miss = missing_codes(root)
+        raise LampreyError(f"no stored runs under {roots or root or _common.data_root()}")
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.6), constrained_layout=True)
     for ax, key, ttl, unit in ((axes[0], "CoT", "A  cost of transport", "mJ cm⁻¹ g⁻¹"),
                                (axes[1], "CP", "B  power coefficient $C_P$", "dimensionless")):
@@ -139,7 +151,9 @@ def make_figure(root=None, omega=0.2):
         ticks = [v for v in RATIO_TICKS if lo <= v <= hi]
         cb.ax.minorticks_off()
         cb.set_ticks(ticks, labels=[f"{v:.2g}" for v in ticks])
-    sup = f"Fig. 10: steady swimming, ω = {omega:g}; {len(table)} of 24 runs"
+    sup = f"Fig. 10: steady swimming, ω = {omega:g}; {len(table)} of 24 codes"
+    if roots:
+        sup += f", geometric mean of {len(roots)} runs each"
     if miss:
         sup += f" ({len(miss)} without a run)"
     fig.suptitle(sup, fontsize=10)

@@ -116,3 +116,22 @@ def test_separation_of_a_run_from_itself_is_zero():
     c = _have()[0]
     t, d = R.separation(R.run_path(c, ROOT), R.run_path(c, ROOT))
     assert t.size > 10 and np.all(d == 0)
+
+
+def test_headings_of_a_circle(tmp_path):
+    """A centre of mass moving along −x for 2 s, then on a circle (one turn in 8 s): the
+    per-second directions are 0° and then grow by 45° a second."""
+    from lampreyib import store
+
+    t = np.linspace(0, 10, 1001)
+    R0, w = 5.0, 2 * np.pi / 8.0
+    phi = np.where(t < 2, 0.0, w * (t - 2))
+    x = np.where(t < 2, -t, -2 - R0 * np.sin(phi))
+    y = np.where(t < 2, 0.0, -R0 * (1 - np.cos(phi)))
+    store.write_h5(tmp_path / store.RUN_FILE, {"energy": {"t": t, "com": np.column_stack([x, y])}},
+                   {"config": {}, "provenance": {}, "metadata": {}})
+    s, a = R.headings(store.Run(tmp_path))
+    assert np.allclose(s, np.arange(10.0))
+    assert np.allclose(a[:2], 0.0, atol=1e-9)
+    np.testing.assert_allclose(np.diff(a[2:]), 45.0, atol=1e-6)
+    assert abs(a[2] - 22.5) < 1e-6
