@@ -102,6 +102,12 @@ def machine():
     info = {"node": platform.node(), "machine": platform.machine(), "processor": platform.processor(),
             "cpus": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__}
     try:
+        import pyfftw
+
+        info["pyfftw"] = pyfftw.__version__
+    except ImportError:
+        pass
+    try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
                 if line.startswith("model name"):

@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from .errors import LampreyError
-from .fluid import FluidSolver, Grid, fringe_force, taylor_green
+from .fluid import FluidSolver, Grid, default_fft, fringe_force, taylor_green
 
 CASES = ("taylor-green", "membrane", "cylinder", "stability")
 
@@ -62,6 +62,8 @@ def provenance():
         "python": m["python"],
         "numpy": m["numpy"],
         "scipy": scipy.__version__,
+        "fft": default_fft(),
+        **({"pyfftw": m["pyfftw"]} if "pyfftw" in m else {}),
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
 
