@@ -151,3 +151,22 @@ def test_movie_duration_matches_the_vorticity_span(tmp_path):
     assert info["frames"] / info["fps"] == pytest.approx(span, rel=0.05)
     with pytest.raises(LampreyError, match="empty or missing"):
         movies.check_video(str(tmp_path / "none.webm"))
+
+
+def test_swimmers_without_v_l_w_do_not_depend_on_the_spring():
+    """With V, L and W off the muscle force is Caf, a function of the stimulus alone, so the
+    series spring cannot matter: 000S, 000σ and 0000 are the same swimmer, and their stored
+    runs (same configuration otherwise, same machine) agree to the bit in the centre of mass
+    and the work. With V on, the spring matters: V00S and V000 differ."""
+    from lampreyib.store import Run
+
+    have = need(["000S", "000σ", "0000"])
+    runs = [Run(_common.run_dir(c)) for c in have]
+    ref = runs[0]["energy"]
+    for r in runs[1:]:
+        e = r["energy"]
+        for k in ("com", "W_pos", "W_neg"):
+            assert np.array_equal(np.asarray(ref[k]), np.asarray(e[k])), (r.config["code"], k)
+    if present(["V00S", "V000"]) == ["V00S", "V000"]:
+        a, b = Run(_common.run_dir("V00S"))["energy"], Run(_common.run_dir("V000"))["energy"]
+        assert not np.array_equal(np.asarray(a["com"]), np.asarray(b["com"]))
