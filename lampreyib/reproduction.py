@@ -251,11 +251,21 @@ def table(root=None, results=None):
     return rows
 
 
-def markdown(rows):
-    """The rows as a markdown table (quantity, paper, ours, §, note)."""
-    out = "| quantity | paper | ours | § | note |\n|---|---|---|---|---|\n"
+def markdown(rows, second=None, names=("ours", "ours, second set")):
+    """The rows as a markdown table (quantity, paper, ours, §, note); with ``second`` (the rows
+    of :func:`table` for another set of runs of the same codes) a column for each set."""
+    if second is None:
+        out = f"| quantity | paper | {names[0]} | § | note |\n|---|---|---|---|---|\n"
+        for r in rows:
+            out += f"| {r['quantity']} | {r['paper_text']} | {_fmt(r['ours'])} | {r['section']} | {r['note']} |\n"
+        return out
+    b = {r["key"]: r for r in second}
+    out = f"| quantity | paper | {names[0]} | {names[1]} | § | note |\n|---|---|---|---|---|---|\n"
     for r in rows:
-        out += f"| {r['quantity']} | {r['paper_text']} | {_fmt(r['ours'])} | {r['section']} | {r['note']} |\n"
+        rb = b.get(r["key"], {})
+        note = "; ".join(x for x in (r["note"], rb.get("note", "")) if x)
+        out += (f"| {r['quantity']} | {r['paper_text']} | {_fmt(r['ours'])} | {_fmt(rb.get('ours'))} | "
+                f"{r['section']} | {note} |\n")
     return out
 
 

@@ -135,3 +135,12 @@ def test_headings_of_a_circle(tmp_path):
     assert np.allclose(a[:2], 0.0, atol=1e-9)
     np.testing.assert_allclose(np.diff(a[2:]), 45.0, atol=1e-6)
     assert abs(a[2] - 22.5) < 1e-6
+
+
+def test_markdown_with_two_sets():
+    rows = [{"key": "k", "quantity": "q", "paper_text": "0.5", "ours": 0.25, "section": "3.5", "note": ""}]
+    two = [dict(rows[0], ours=0.125, note="n")]
+    md = R.markdown(rows, two, names=("first", "second"))
+    head, _, line = md.strip().splitlines()
+    assert "| first | second |" in head and "| 0.25 | 0.125 |" in line and line.endswith("| n |")
+    assert "| ours |" in R.markdown(rows).splitlines()[0]
