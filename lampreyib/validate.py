@@ -47,6 +47,22 @@ SOLVER_FILES = ("lampreyib/fluid.py", "lampreyib/ibsolver.py", "lampreyib/valida
 """The files whose uncommitted changes mark a result as 'git_dirty'."""
 
 
+def solver_fingerprint():
+    """A hash of the solver's source files (SOLVER_FILES) and the FFT library in use: a
+    resumable validation checkpoint is only resumed by the same solver."""
+    import hashlib
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    h = hashlib.sha256(default_fft().encode())
+    for f in SOLVER_FILES:
+        try:
+            with open(os.path.join(root, f), "rb") as fh:
+                h.update(fh.read())
+        except OSError:
+            h.update(f.encode())
+    return h.hexdigest()[:16]
+
+
 def provenance():
     import scipy
 
@@ -310,9 +326,14 @@ def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None
     if out is not None:
         os.makedirs(os.path.join("runs", "validation"), exist_ok=True)
         ckpt = os.path.join("runs", "validation", os.path.splitext(os.path.basename(out))[0] + ".ckpt.npz")
+        code = solver_fingerprint()
         if os.path.exists(ckpt):
             with np.load(ckpt, allow_pickle=False) as d:
-                if json.loads(str(d["config_json"])) == cfg:
+                same_code = "code" in d.files and str(d["code"]) == code
+                if json.loads(str(d["config_json"])) == cfg and not same_code and log:
+                    log(f"{ckpt} was written by other solver code ({str(d['code']) if 'code' in d.files else 'unknown'}, "
+                        f"now {code}): starting afresh")
+                if json.loads(str(d["config_json"])) == cfg and same_code:
                     it.load_state({k: d[k] for k in d.files if k not in ("ts", "cds", "cls", "config_json", "wall")})
                     ts, cds, cls = list(d["ts"]), list(d["cds"]), list(d["cls"])
                     prev_wall = float(d["wall"]) if "wall" in d.files else 0.0
@@ -329,7 +350,7 @@ def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None
         if ckpt and (it.nstep % every_ckpt == 0):
             d = it.state_dict()
             tmp = ckpt + ".tmp.npz"
-            np.savez(tmp, ts=np.array(ts), cds=np.array(cds), cls=np.array(cls), config_json=json.dumps(cfg),
+            np.savez(tmp, ts=np.array(ts), cds=np.array(cds), cls=np.array(cls), config_json=json.dumps(cfg), code=code,
                      wall=prev_wall + time.perf_counter() - wall0, **d)
             os.replace(tmp, ckpt)
             if log:

@@ -116,3 +116,17 @@ def test_cylinder_checkpoint_resume(tmp_path, monkeypatch):
     r2 = validate.cylinder_case("small", out=out, log=msgs.append)
     assert any("resumed" in m for m in msgs)
     assert r2["series"]["Cd"] == r1["series"]["Cd"] and r2["Cd"] == r1["Cd"]
+
+
+def test_cylinder_checkpoint_of_other_solver_code_is_not_resumed(tmp_path, monkeypatch):
+    """A checkpoint written by other solver code (another fingerprint) is not resumed: the run
+    starts afresh and says so."""
+    monkeypatch.chdir(tmp_path)
+    small = validate.cylinder_config("small")
+    monkeypatch.setattr(validate, "cylinder_config", lambda size: dict(small, T=1.0, T_avg=0.5, cells_per_D=8))
+    out = str(tmp_path / "cyl.json")
+    validate.cylinder_case("small", out=out)
+    monkeypatch.setattr(validate, "solver_fingerprint", lambda: "another-solver")
+    msgs = []
+    validate.cylinder_case("small", out=out, log=msgs.append)
+    assert any("starting afresh" in m for m in msgs) and not any("resumed" in m for m in msgs)
