@@ -9,7 +9,7 @@ import numpy as np
 from . import energetics as en
 from . import kinematics as kin
 from .errors import LampreyError
-from .store import Run, pool_groups, work_splits
+from .store import Run, has_step_parts_per_segment, run_pool_groups, work_splits
 
 
 def analysis_window(t_end, period=1.0, skip_cycles=6):
@@ -52,9 +52,9 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
     k = kin.summary(tn, Xm, L, t0, t1, frequency=f, nu=nu, v_act=v_act, com=com_n, tail=Xm[:, -1])
     # energetics from the cumulative work per segment (exact, integrated every step)
     i0, i1 = int(np.argmin(np.abs(te - t0))), int(np.argmin(np.abs(te - t1)))
-    groups = None   # the stretches of body over which the windowed split pools the work
-    if getattr(energy["W_pos"], "ndim", 1) == 2 and "side" in static and "s_muscle" in static:
-        groups = pool_groups(static["side"], static["s_muscle"], float(meta.get("grid", {}).get("h", np.nan)))
+    # the stretches of body over which the windowed split pools the work (used only by runs
+    # that store the per-step parts per segment; compact runs carry the split already)
+    groups = run_pool_groups(static, meta) if has_step_parts_per_segment(energy) else None
     ws = work_splits(energy, groups=groups)
     dWp = np.sum(ws["W_pos"][i1] - ws["W_pos"][i0])
     dWn = np.sum(ws["W_neg"][i1] - ws["W_neg"][i0])

@@ -148,10 +148,11 @@ class SwimmerConfig:
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h"))
         if not (0 < self.activation.duty < 1):
             raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
-        if self.fluid.fft not in ("fftw", "scipy"):
-            raise LampreyError(f"configuration fluid.fft = {self.fluid.fft!r}; expected 'fftw' or 'scipy'")
+        from .fluid import FFT_BACKENDS, fftw_available
+        if self.fluid.fft not in FFT_BACKENDS:
+            raise LampreyError(f"configuration fluid.fft = {self.fluid.fft!r}; expected one of "
+                               f"{', '.join(map(repr, FFT_BACKENDS))}")
         if self.fluid.fft == "fftw":
-            from .fluid import fftw_available
             if not fftw_available():
                 raise LampreyError("configuration fluid.fft = 'fftw' needs pyFFTW (pip install pyfftw); "
                                    "or set fluid.fft to 'scipy'")

@@ -306,12 +306,11 @@ class FFTWTransforms:
     concurrent runs agree): every later plan of the same sizes on this machine is the same.
     The wisdom used is part of the solver's saved state (:attr:`wisdom`), and a restored
     state is planned from its own wisdom, so a resumed run computes exactly what the
-    interrupted one would have, whatever the machine's file says. ``wisdom``: plan from these
-    bytes instead of the machine's file."""
+    interrupted one would have, whatever the machine's file says (:meth:`plan`)."""
 
     name = "fftw"
 
-    def __init__(self, grid, wisdom=None):
+    def __init__(self, grid):
         if _pyfftw is None:
             raise LampreyError("the FFTW backend needs pyFFTW (pip install pyfftw), or use fft='scipy'")
         ny, nx = grid.shape
@@ -320,7 +319,7 @@ class FFTWTransforms:
         self.scale = 1.0 / (nx * ny)
         self._uh = _pyfftw.empty_aligned((ny, nk), dtype="complex128")
         self._vh = _pyfftw.empty_aligned((ny, nk), dtype="complex128")
-        self.plan(wisdom)
+        self.plan()
 
     def _make_plans(self):
         E = _pyfftw.empty_aligned
@@ -334,13 +333,18 @@ class FFTWTransforms:
         self._iy = F(c, c, axes=(0,), direction="FFTW_BACKWARD", flags=fl, threads=1)
         self._ix = F(c, a, axes=(1,), direction="FFTW_BACKWARD", flags=fl + ("FFTW_DESTROY_INPUT",), threads=1)
 
+    def _plan_from(self, wisdom):
+        """Make the plans with `wisdom` (bytes, or None) as the process's only wisdom, and keep
+        the wisdom they leave (:attr:`wisdom`)."""
+        _import_wisdom_only(wisdom)
+        self._make_plans()
+        self.wisdom = _pyfftw.export_wisdom()[0]
+
     def plan(self, wisdom=None):
         """(Re)make the plans: from `wisdom` (bytes) if given, else from this machine's wisdom
         file, which is extended with what was measured."""
         if wisdom is not None:
-            _import_wisdom_only(wisdom)
-            self._make_plans()
-            self.wisdom = _pyfftw.export_wisdom()[0]
+            self._plan_from(wisdom)
             return
         path = fftw_wisdom_path()
         try:
@@ -351,9 +355,7 @@ class FFTWTransforms:
 
             warnings.warn(f"cannot use the FFTW wisdom file {path} ({exc}): the FFT plans of this process "
                           "are measured afresh and may differ in round-off from another process's")
-            _import_wisdom_only(None)
-            self._make_plans()
-            self.wisdom = _pyfftw.export_wisdom()[0]
+            self._plan_from(None)
             return
         import fcntl
 
@@ -363,9 +365,7 @@ class FFTWTransforms:
                 old = path.read_bytes()
             except OSError:
                 old = b""
-            _import_wisdom_only(old)
-            self._make_plans()
-            self.wisdom = _pyfftw.export_wisdom()[0]
+            self._plan_from(old)
             if self.wisdom != old:
                 tmp = path.with_name(path.name + f".tmp{os.getpid()}")
                 tmp.write_bytes(self.wisdom)

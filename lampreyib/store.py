@@ -239,6 +239,21 @@ def pool_groups(side, s_muscle, h, pool_h=POOL_H):
     return lab
 
 
+def run_pool_groups(static, metadata, pool_h=POOL_H):
+    """:func:`pool_groups` of a run's muscle segments, from its static arrays and metadata (the
+    grid spacing), or None where the static arrays lack the segments' sides and positions."""
+    if "side" not in static or "s_muscle" not in static:
+        return None
+    return pool_groups(static["side"], static["s_muscle"], float(metadata.get("grid", {}).get("h", np.nan)), pool_h)
+
+
+def has_step_parts_per_segment(energy):
+    """Whether an energy group holds the per-step split per segment (cumulative, (samples,
+    segments)), which :func:`window_split` needs: the current layout of full runs, not their
+    compact form, nor the interim layout with ``W_pos_raw``."""
+    return "W_pos_raw" not in energy and np.ndim(energy["W_pos"]) == 2
+
+
 def window_split(W_pos, W_neg, groups=None):
     """The work split by sign over the sampling intervals and stretches of body instead of
     over time steps and single segments. From the cumulative per-step split per segment
@@ -314,7 +329,7 @@ def work_splits(energy, total=False, groups=None):
     out = {k: np.asarray(v) for k, v in out.items()}
     if "W_pos_win" in energy:
         out["W_pos_win"], out["W_neg_win"] = np.asarray(energy["W_pos_win"]), np.asarray(energy["W_neg_win"])
-    elif not mrate_per_segment and out["W_pos"].ndim == 2:
+    elif has_step_parts_per_segment(energy):
         out["W_pos_win"], out["W_neg_win"] = window_split(out["W_pos"], out["W_neg"], groups)
     if mrate_per_segment and out["W_pos_mrate"].ndim == 2:
         out["W_pos_mrate"], out["W_neg_mrate"] = out["W_pos_mrate"].sum(axis=1), out["W_neg_mrate"].sum(axis=1)
@@ -349,9 +364,8 @@ def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=Non
     e = run["energy"]
     g["energy"] = {"t": e["t"], "com": e["com"], "kinetic": e["kinetic"], "elastic": e["elastic"],
                    "muscle_power": e["muscle_power"]}
-    g["energy"].update(work_splits(e, total=True, groups=pool_groups(
-        st["side"], st["s_muscle"], float(run.metadata.get("grid", {}).get("h", np.nan)))))
-    if np.ndim(e["W_pos"]) == 2 and "W_pos_raw" not in e:   # per-step parts per segment: the pooling study
+    g["energy"].update(work_splits(e, total=True, groups=run_pool_groups(st, run.metadata)))
+    if has_step_parts_per_segment(e):   # the pooling study needs the per-step parts per segment
         from .analysis import analysis_window
 
         try:

@@ -329,11 +329,12 @@ def cylinder_case(size="full", out=None, log=None, cells_per_d=None, height=None
         code = solver_fingerprint()
         if os.path.exists(ckpt):
             with np.load(ckpt, allow_pickle=False) as d:
+                same_cfg = json.loads(str(d["config_json"])) == cfg
                 same_code = "code" in d.files and str(d["code"]) == code
-                if json.loads(str(d["config_json"])) == cfg and not same_code and log:
+                if same_cfg and not same_code and log:
                     log(f"{ckpt} was written by other solver code ({str(d['code']) if 'code' in d.files else 'unknown'}, "
                         f"now {code}): starting afresh")
-                if json.loads(str(d["config_json"])) == cfg and same_code:
+                if same_cfg and same_code:
                     it.load_state({k: d[k] for k in d.files if k not in ("ts", "cds", "cls", "config_json", "wall")})
                     ts, cds, cls = list(d["ts"]), list(d["cds"]), list(d["cls"])
                     prev_wall = float(d["wall"]) if "wall" in d.files else 0.0
