@@ -9,6 +9,7 @@ import asyncio
 import functools
 import http.server
 import json
+import re
 import shutil
 import socket
 import subprocess
@@ -115,11 +116,22 @@ CHECK_JS = """(async () => {
     images: imgs.length,
     videos: vids.map(v => v.duration),
     mathjax_errors: document.querySelectorAll('mjx-merror').length,
-    title: document.title});
+    title: document.title,
+    location: location.href});
 })()"""
 
 
-async def inspect(ws_url, url):
+def redirect_target(page):
+    """The page a ``<meta http-equiv="Refresh">`` page sends the browser to (Jupyter Book's
+    ``index.html`` is one), or None."""
+    m = re.search(r'http-equiv="Refresh"\s+content="\d+;\s*url=([^"]+)"', (HTML / page).read_text(), re.I)
+    return m.group(1) if m else None
+
+
+async def inspect(ws_url, url, settle_on=None):
+    """Load ``url`` and return what CHECK_JS finds there. For a page that redirects,
+    ``settle_on`` is the address it sends the browser to: the check then waits until that page
+    has loaded, so that it runs on the page the browser settles on and not on one it is leaving."""
     from tornado.websocket import websocket_connect
 
     conn = await websocket_connect(ws_url, max_message_size=64 * 2 ** 20)
@@ -128,6 +140,18 @@ async def inspect(ws_url, url):
         await cdp.call(dom + ".enable")
     await cdp.call("Page.navigate", url=url)
     await cdp.wait_for("Page.loadEventFired")
+    t0 = time.time()
+    while settle_on is not None:
+        try:
+            here = (await cdp.call("Runtime.evaluate", returnByValue=True,
+                                   expression="[location.href, document.readyState]"))["result"]["value"]
+        except RuntimeError:  # the page navigated away while being asked
+            here = None
+        if here == [settle_on, "complete"]:
+            break
+        if time.time() - t0 > 30:
+            raise TimeoutError(f"{url} did not settle on {settle_on} (at {here})")
+        await asyncio.sleep(0.1)
     res = json.loads((await cdp.call("Runtime.evaluate", expression=CHECK_JS, awaitPromise=True,
                                      returnByValue=True))["result"]["value"])
     await asyncio.sleep(0.3)  # let late console messages and requests arrive
@@ -159,7 +183,10 @@ def pages():
 
 @pytest.mark.parametrize("page", pages())
 def test_page_in_browser(served_book, browser, page):
-    res = asyncio.run(inspect(browser, f"{served_book}/{page}"))
+    target = redirect_target(page)
+    settle_on = f"{served_book}/{target}" if target else None
+    res = asyncio.run(inspect(browser, f"{served_book}/{page}", settle_on=settle_on))
+    assert res["location"] == (settle_on or f"{served_book}/{page}"), (page, res["location"])
     assert res["console_errors"] == [], (res["console_errors"], res["http_errors"])
     assert res["failed"] == [] and res["http_errors"] == [], (res["failed"], res["http_errors"])
     assert res["broken"] == [], res["broken"]
