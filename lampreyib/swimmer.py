@@ -36,6 +36,16 @@ from .ibsolver import IBIntegrator, stiffness_dt_limit
 from .muscle import TABLE1
 
 
+def fft_rows(n):
+    """The number of grid rows for a domain n cells high: the smallest even number ≥ n whose
+    factors are 2, 3 and 5 only (fast for the FFTs; even for the MAC grid's Nyquist row).
+    (An odd fast size is not made even by adding 1: 625 + 1 = 2 · 313 is slow.)"""
+    ny = next_fast_len(max(2, int(round(n))), real=True)
+    while ny % 2:
+        ny = next_fast_len(ny + 1, real=True)
+    return ny
+
+
 #: the swimmer's own arrays saved in its state (beside the integrator's and the muscles')
 _STATE_ARRAYS = ("force", "dLdt", "W_pos", "W_neg", "W_pos_mrate", "W_neg_mrate", "_Vm", "_Lm", "_u")
 
@@ -55,9 +65,7 @@ class Swimmer:
         h = fc.Lx_L * L / fc.nx
         # the nearest FFT-friendly height at or above Ly (a prime factor like 103 in 206 would
         # make every transform several times slower)
-        ny = next_fast_len(int(round(fc.Ly_L * L / h)), real=True)
-        ny += ny % 2
-        self.grid = Grid(int(fc.nx), ny, h)
+        self.grid = Grid(int(fc.nx), fft_rows(fc.Ly_L * L / h), h)
         # place the straight body: head at head_x_L·L, on the centre line of the domain
         X = b.structure.X.copy()
         X[:, 0] += fc.head_x_L * L - X[:, 0].min()

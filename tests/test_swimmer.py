@@ -250,3 +250,22 @@ def test_pooled_window_split_known_answer():
         assert (lab == g).sum() == 10 and len(np.unique(side[lab == g])) == 1
     with pytest.raises(LampreyError):
         store.window_split(Wp, Wn, groups=np.array([0, 1]))
+
+
+def test_grid_rows_are_even_and_fft_friendly():
+    """The swimmer's number of grid rows is the smallest even number ≥ the domain height in
+    cells with no prime factor above 5: 614.4 cells (a 9 L high paper-profile domain) gives 640,
+    not 626 = 2 · 313 (an odd fast size plus one), and the paper profile's 204.8 gives 216."""
+    from lampreyib.swimmer import fft_rows
+
+    def smooth(m):
+        for p in (2, 3, 5):
+            while m % p == 0:
+                m //= p
+        return m == 1
+
+    for n in range(2, 3000):
+        ny = fft_rows(n)
+        assert ny >= n and ny % 2 == 0 and smooth(ny), n
+        assert not any(m % 2 == 0 and smooth(m) for m in range(n, ny)), n
+    assert fft_rows(614.4) == 640 and fft_rows(204.8) == 216
