@@ -318,10 +318,12 @@ def rank_agreement(res_a, res_b, metric):
     return float(rho), len(codes)
 
 
-def separation(run_a, run_b):
+def separation(run_a, run_b, from_start=False):
     """How two runs of the same swimmer drift apart: the times of run a's energy samples (up
     to the shorter run's end) and the distance between the two centres of mass there (same
-    units as the runs, cm). Runs: paths or :class:`lampreyib.store.Run`."""
+    units as the runs, cm). With ``from_start`` the distance between their displacements
+    from their own starting points (for runs that start at different places, e.g. on domains
+    of different size). Runs: paths or :class:`lampreyib.store.Run`."""
     from .store import Run
 
     ea = (run_a if isinstance(run_a, Run) else Run(run_a))["energy"]
@@ -329,8 +331,27 @@ def separation(run_a, run_b):
     ta, tb = np.asarray(ea["t"]), np.asarray(eb["t"])
     t = ta[ta <= tb[-1] + 1e-9]
     ca, cb = np.asarray(ea["com"])[: t.size], np.asarray(eb["com"])
+    if from_start:
+        ca, cb = ca - ca[0], cb - cb[0]
     cbi = np.column_stack([np.interp(t, tb, cb[:, 0]), np.interp(t, tb, cb[:, 1])])
     return t, np.hypot(*(ca - cbi).T)
+
+
+def interval_speeds(run, every=1.0, t_end=None):
+    """The mean speed of the centre of mass over successive intervals of ``every`` seconds up
+    to ``t_end`` (default: the run's end): (interval starts, speeds; run units, cm/s), each
+    the straight-line distance between its end points over its duration."""
+    from .store import Run
+
+    e = (run if isinstance(run, Run) else Run(run))["energy"]
+    t, com = np.asarray(e["t"]), np.asarray(e["com"])
+    t_end = float(t[-1]) if t_end is None else min(float(t_end), float(t[-1]))
+    starts = np.arange(0.0, t_end - every + 1e-9, every)
+    out = []
+    for t0 in starts:
+        i, j = int(np.argmin(np.abs(t - t0))), int(np.argmin(np.abs(t - t0 - every)))
+        out.append(float(np.hypot(*(com[j] - com[i]))) / float(t[j] - t[i]))
+    return starts, np.array(out)
 
 
 def growth_rate(t, d, lo=1e-8, hi=1e-3):

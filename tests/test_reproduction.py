@@ -144,3 +144,26 @@ def test_markdown_with_two_sets():
     head, _, line = md.strip().splitlines()
     assert "| first | second |" in head and "| 0.25 | 0.125 |" in line and line.endswith("| n |")
     assert "| ours |" in R.markdown(rows).splitlines()[0]
+
+
+def test_interval_speeds_and_separation_from_start(tmp_path):
+    """Run a: the centre of mass moves along −x at 2 cm/s for 1 s, then at 3 cm/s. Run b
+    starts 7 cm away and moves the same way but 1% faster. Per-second speeds of a are 2, 3, 3;
+    the separation from the start is 1% of the distance travelled, the plain one adds the 7 cm."""
+    from lampreyib import store
+
+    t = np.linspace(0, 3, 301)
+    x = -np.where(t < 1, 2 * t, 2 + 3 * (t - 1))
+    for name, x0, f in (("a", 0.0, 1.0), ("b", 7.0, 1.01)):
+        (tmp_path / name).mkdir()
+        store.write_h5(tmp_path / name / store.RUN_FILE,
+                       {"energy": {"t": t, "com": np.column_stack([x0 + f * x, np.zeros_like(t)])}},
+                       {"config": {}, "provenance": {}, "metadata": {}})
+    s, v = R.interval_speeds(store.Run(tmp_path / "a"))
+    assert np.allclose(s, [0, 1, 2]) and np.allclose(v, [2, 3, 3], atol=1e-12)
+    s, v = R.interval_speeds(store.Run(tmp_path / "a"), every=0.5, t_end=1.0)
+    assert np.allclose(s, [0, 0.5]) and np.allclose(v, [2, 2])
+    _, d = R.separation(tmp_path / "a", tmp_path / "b", from_start=True)
+    np.testing.assert_allclose(d, 0.01 * np.abs(x), atol=1e-12)
+    _, d = R.separation(tmp_path / "a", tmp_path / "b")
+    np.testing.assert_allclose(d, 7.0 + 0.01 * x, atol=1e-12)

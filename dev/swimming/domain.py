@@ -17,32 +17,8 @@ import json
 import numpy as np
 
 from lampreyib.analysis import analyze
-from lampreyib.reproduction import headings
+from lampreyib.reproduction import headings, interval_speeds, separation
 from lampreyib.store import Run
-
-
-def speeds(run, L, t1):
-    e = run["energy"]
-    t, com = np.asarray(e["t"]), np.asarray(e["com"])
-    out = []
-    for a in np.arange(0.0, t1 - 1 + 1e-9, 1.0):
-        i, j = int(np.argmin(np.abs(t - a))), int(np.argmin(np.abs(t - a - 1)))
-        out.append(float(np.hypot(*(com[j] - com[i])) / (t[j] - t[i]) / L))
-    return out
-
-
-def displacement_separation(run_a, run_b):
-    """Like ``reproduction.separation`` but between the displacements of the two centres of
-    mass from their starting points (the domains differ, and so do the starting positions)."""
-    ea, eb = run_a["energy"], run_b["energy"]
-    ta, tb = np.asarray(ea["t"]), np.asarray(eb["t"])
-    t = ta[ta <= tb[-1] + 1e-9]
-    ca = np.asarray(ea["com"])[: t.size]
-    cb = np.asarray(eb["com"])
-    ca = ca - ca[0]
-    cb = cb - cb[0]
-    cbi = np.column_stack([np.interp(t, tb, cb[:, 0]), np.interp(t, tb, cb[:, 1])])
-    return t, np.hypot(*(ca - cbi).T)
 
 
 def at_seconds(t, d, L, t1):
@@ -63,12 +39,12 @@ def main():
         r = Run(path)
         cfg = r.config["fluid"]
         k = analyze(path, t0=a.t1 - 2, t1=a.t1)
-        t, d = displacement_separation(r, ref)
+        t, d = separation(r, ref, from_start=True)
         _, hd = headings(r)
         rows[path] = {
             "grid": [r.metadata["grid"]["nx"], r.metadata["grid"]["ny"]],
             "domain_L": [cfg["Lx_L"], cfg["Ly_L"]],
-            "U_per_s_Ls": [round(x, 4) for x in speeds(r, L, a.t1)],
+            "U_per_s_Ls": [round(float(x) / L, 4) for x in interval_speeds(r, t_end=a.t1)[1]],
             "U_Ls": round(k["U_Ls"], 4), "A_L": round(k["A_L"], 4),
             "wavelength_L": round(k["wavelength_L"], 3) if k["wavelength_L"] else None,
             "CoT": round(k["CoT"], 4),
@@ -76,7 +52,7 @@ def main():
             "from_ref_L": [round(x, 6) for x in at_seconds(t, d, L, a.t1)],
         }
     if a.pair:
-        t, d = displacement_separation(Run(a.pair[0]), Run(a.pair[1]))
+        t, d = separation(Run(a.pair[0]), Run(a.pair[1]), from_start=True)
         rows["round-off pair"] = {"runs": a.pair, "apart_L": [round(x, 6) for x in at_seconds(t, d, L, a.t1)]}
     for k, v in rows.items():
         print(k, json.dumps(v))
