@@ -1,0 +1,33 @@
+"""Compact the runs of a side study (dev/swimming/domain.py, resolution.py) into figures/data.
+
+usage: python dev/swimming/compact_study.py [--out DIR] [--name FORMAT] RUN [RUN ...]
+
+Each compact run goes to DIR/NAME, NAME formatted from the run's configuration with the fields
+code (σ written s), Lx, Ly, nx and dt: the default, for the domain study, is
+figures/data/domain/{code}_{Lx:g}x{Ly:g}; the grid study uses
+--out figures/data/resolution --name "{code}_nx{nx}_dt{dt:g}". The muscle state is kept for the
+last 2 s (the book uses the centre of mass and the kinematics).
+"""
+import argparse
+from pathlib import Path
+
+from lampreyib import store
+from lampreyib.codes import parse_code
+from lampreyib.run_cli import COMPACT_PAPER
+
+DATA = Path(__file__).resolve().parents[2] / "figures" / "data"
+
+p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+p.add_argument("runs", nargs="+")
+p.add_argument("--out", default=str(DATA / "domain"))
+p.add_argument("--name", default="{code}_{Lx:g}x{Ly:g}")
+a = p.parse_args()
+for path in a.runs:
+    r = store.Run(path)
+    fl = r.config["fluid"]
+    t_end = float(r.config["t_end"])
+    name = a.name.format(code=parse_code(r.config["code"]).path_name, Lx=fl["Lx_L"], Ly=fl["Ly_L"], nx=fl["nx"],
+                         dt=r.config["numerics"]["dt"])
+    kw = dict(COMPACT_PAPER, muscle_window=(max(0.0, t_end - 2.0), t_end))
+    out = store.compact(path, Path(a.out) / name, **kw)
+    print(f"{path} -> {out} ({out.stat().st_size / 1e6:.2f} MB)")
