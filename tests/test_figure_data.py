@@ -170,3 +170,54 @@ def test_swimmers_without_v_l_w_do_not_depend_on_the_spring():
     if present(["V00S", "V000"]) == ["V00S", "V000"]:
         a, b = Run(_common.run_dir("V00S"))["energy"], Run(_common.run_dir("V000"))["energy"]
         assert not np.array_equal(np.asarray(a["com"]), np.asarray(b["com"]))
+
+
+DATA = os.path.join(os.path.dirname(FIGURES), "figures", "data")
+# what a side study may change against the study's configuration (the second set, paperB)
+SIDE_STUDIES = {
+    "domain": {("fluid", "Lx_L"), ("fluid", "Ly_L"), ("fluid", "nx"), ("fluid", "head_x_L"), ("t_end",)},
+    "resolution": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "muscle_rate_smooth_h"), ("t_end",)},
+}
+
+
+def _flat(d, pre=()):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, pre + (k,)))
+        else:
+            out[pre + (k,)] = v
+    return out
+
+
+@pytest.mark.parametrize("study", sorted(SIDE_STUDIES))
+def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
+    """The book compares the domain and grid studies' runs with the study's run of the same
+    code as 'the same but for the domain' ('the grid, time step and rate smoothing'). Each
+    stored run (and each failed run's configuration) must differ from the study's
+    configuration in those entries only, and at the same grid spacing for the domain study; a
+    finished run carries its provenance (git commit, wall time)."""
+    import json
+
+    from lampreyib.store import Run
+
+    root = os.path.join(DATA, study)
+    if not os.path.isdir(root):
+        pytest.skip(f"no {root}")
+    names = sorted(os.listdir(root))
+    assert names
+    for name in names:
+        d = os.path.join(root, name)
+        if os.path.exists(os.path.join(d, "run.h5")):
+            r = Run(d)
+            cfg = r.config
+            assert r.provenance.get("git_commit") and r.provenance.get("wall_s"), name
+        else:
+            cfg = json.load(open(os.path.join(d, "config.json")))
+            assert json.load(open(os.path.join(d, "FAILED.json")))["log"], name
+        ref = Run(_common.run_dir(cfg["code"], os.path.join(DATA, "paperB"))).config
+        a, b = _flat(cfg), _flat(ref)
+        changed = {k for k in set(a) | set(b) if a.get(k) != b.get(k)}
+        assert changed <= SIDE_STUDIES[study], (name, changed - SIDE_STUDIES[study])
+        if study == "domain":
+            assert math.isclose(a[("fluid", "Lx_L")] / a[("fluid", "nx")], b[("fluid", "Lx_L")] / b[("fluid", "nx")]), name
