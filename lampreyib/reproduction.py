@@ -337,6 +337,14 @@ def separation(run_a, run_b, from_start=False):
     return t, np.hypot(*(ca - cbi).T)
 
 
+def largest_turn(run, every=1.0):
+    """The largest change of the swimming direction (degrees) of any later interval against the
+    direction over the second interval (1–2 s with ``every`` = 1), from :func:`headings`; NaN
+    for a run with fewer than three intervals."""
+    _, a = headings(run, every=every)
+    return float(np.abs(a[2:] - a[1]).max()) if a.size > 2 else float("nan")
+
+
 def interval_speeds(run, every=1.0, t_end=None):
     """The mean speed of the centre of mass over successive intervals of ``every`` seconds up
     to ``t_end`` (default: the run's end): (interval starts, speeds; run units, cm/s), each

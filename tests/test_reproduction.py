@@ -135,6 +135,8 @@ def test_headings_of_a_circle(tmp_path):
     assert np.allclose(a[:2], 0.0, atol=1e-9)
     np.testing.assert_allclose(np.diff(a[2:]), 45.0, atol=1e-6)
     assert abs(a[2] - 22.5) < 1e-6
+    # the largest turn against the 1–2 s direction: the last second's, 22.5 + 7 · 45 degrees
+    assert abs(R.largest_turn(store.Run(tmp_path)) - (22.5 + 7 * 45.0)) < 1e-6
 
 
 def test_markdown_with_two_sets():
