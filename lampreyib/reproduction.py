@@ -345,21 +345,27 @@ def largest_turn(run, every=1.0):
     return float(np.abs(a[2:] - a[1]).max()) if a.size > 2 else float("nan")
 
 
-def interval_speeds(run, every=1.0, t_end=None):
-    """The mean speed of the centre of mass over successive intervals of ``every`` seconds up
-    to ``t_end`` (default: the run's end): (interval starts, speeds; run units, cm/s), each
-    the straight-line distance between its end points over its duration."""
+def _interval_displacements(run, every, t_end=None):
+    """The centre of mass's displacement over successive intervals of ``every`` seconds up to
+    ``t_end`` (default: the run's end), each between the energy samples nearest its ends:
+    (interval starts, displacements (n, 2), durations)."""
     from .store import Run
 
     e = (run if isinstance(run, Run) else Run(run))["energy"]
     t, com = np.asarray(e["t"]), np.asarray(e["com"])
     t_end = float(t[-1]) if t_end is None else min(float(t_end), float(t[-1]))
     starts = np.arange(0.0, t_end - every + 1e-9, every)
-    out = []
-    for t0 in starts:
-        i, j = int(np.argmin(np.abs(t - t0))), int(np.argmin(np.abs(t - t0 - every)))
-        out.append(float(np.hypot(*(com[j] - com[i]))) / float(t[j] - t[i]))
-    return starts, np.array(out)
+    i = np.array([int(np.argmin(np.abs(t - t0))) for t0 in starts], dtype=int)
+    j = np.array([int(np.argmin(np.abs(t - t0 - every))) for t0 in starts], dtype=int)
+    return starts, (com[j] - com[i]).reshape(-1, 2), t[j] - t[i]
+
+
+def interval_speeds(run, every=1.0, t_end=None):
+    """The mean speed of the centre of mass over successive intervals of ``every`` seconds up
+    to ``t_end`` (default: the run's end): (interval starts, speeds; run units, cm/s), each
+    the straight-line distance between its end points over its duration."""
+    starts, d, dur = _interval_displacements(run, every, t_end)
+    return starts, np.hypot(d[:, 0], d[:, 1]) / dur
 
 
 def growth_rate(t, d, lo=1e-8, hi=1e-3):
@@ -385,14 +391,5 @@ def headings(run, every=1.0):
     """The swimming direction over successive intervals of ``every`` seconds: (interval starts,
     angles in degrees of the centre of mass's displacement, measured from −x, the direction
     the swimmer starts out in, counter-clockwise; unwrapped)."""
-    from .store import Run
-
-    e = (run if isinstance(run, Run) else Run(run))["energy"]
-    t, com = np.asarray(e["t"]), np.asarray(e["com"])
-    starts = np.arange(0.0, t[-1] - every + 1e-9, every)
-    ang = []
-    for t0 in starts:
-        i, j = int(np.argmin(np.abs(t - t0))), int(np.argmin(np.abs(t - t0 - every)))
-        d = com[j] - com[i]
-        ang.append(np.arctan2(-d[1], -d[0]))
-    return starts, np.degrees(np.unwrap(np.array(ang)))
+    starts, d, _ = _interval_displacements(run, every)
+    return starts, np.degrees(np.unwrap(np.arctan2(-d[:, 1], -d[:, 0])))
