@@ -720,3 +720,77 @@ def summary(body):
     Kmax, k, g = body.max_stiffness()
     lines.append(f"stiffest link: {k} ({g}), K = {Kmax:.4g} dyn/cm²")
     return "\n".join(lines)
+
+
+class SpacingRegulariser:
+    """A penalty on differences between the strains of neighbouring lateral links: a
+    numerical regularisation of the lateral filaments (off by default).
+
+    Why. The lateral links carry the muscles, and in compression nothing in the body resists a
+    pattern in which neighbouring links alternate between longer and shorter (the collagen is
+    tension-only, and without length dependence a muscle's force does not depend on its
+    length). The immersed-boundary interpolation moves the nodes with small errors that repeat
+    with the grid spacing h, and such a pattern (period h along the side) builds up in the
+    active, shortened parts of the body, more so on finer grids, where fewer nodes share a cell.
+
+    What. With ε_i = ℓ_i/L0_i − 1 the strain of lateral link i (in order along a side), the
+    energy (per unit depth)
+
+        E = Σ_i (k_{i+½}/2) (ε_{i+1} − ε_i)²,   k_{i+½} = c (K_i L0_i² + K_{i+1} L0_{i+1}²)/8,
+
+    with K_i the link's collagen stiffness, gives each lateral link the tension
+    T_i = ∂E/∂ℓ_i = [k_{i−½}(ε_i − ε_{i−1}) − k_{i+½}(ε_{i+1} − ε_i)] / L0_i. It is zero for a
+    uniform strain, and under a smooth strain its tension scales with the strain's second
+    derivative times the link length squared; it resists an alternating pattern of the links
+    (ε_i = ±δ) with c times the tension that the collagen puts up against a stretch δ. Being
+    a tension along each link, equal and opposite on its two nodes, it keeps the body a free
+    swimmer (zero net force and torque).
+
+    c : the dimensionless strength (``numerics.lateral_spacing_c``); 0 turns it off.
+    """
+
+    def __init__(self, body, c):
+        c = float(c)
+        if not (c >= 0.0 and np.isfinite(c)):
+            raise LampreyError(f"lateral spacing regularisation c = {c!r}; expected a finite number >= 0")
+        self.c = c
+        st = body.structure
+        self.n_links = st.n_links
+        sides = [np.arange(st.n_links)[body.links["left"]], np.arange(st.n_links)[body.links["right"]]]
+        self.links = np.concatenate(sides)
+        # pairs (a, b) of neighbouring links along a side, as positions in self.links
+        n0 = sides[0].size
+        pa = np.concatenate([np.arange(n0 - 1), n0 + np.arange(sides[1].size - 1)])
+        self._pa, self._pb = pa, pa + 1
+        K = st.link_K[self.links]
+        self.L0 = st.link_R[self.links].copy()
+        KL2 = K * self.L0 ** 2
+        self.k_pair = c * (KL2[pa] + KL2[pa + 1]) / 8.0
+        self._st = st
+        self._T = np.zeros(st.n_links)
+
+    def _strain_jumps(self, X):
+        ell = self._st.link_lengths(X)[self.links]
+        eps = ell / self.L0 - 1.0
+        return self.k_pair * (eps[self._pb] - eps[self._pa])
+
+    def tension(self, X, out=None):
+        """(M,) tension [dyn/cm] on every link of the structure (zero off the lateral links)."""
+        T = self._T if out is None else out
+        T[...] = 0.0
+        if self.c == 0.0:
+            return T
+        q = self._strain_jumps(X)   # k_{i+½}(ε_{i+1} − ε_i) per pair
+        t = np.zeros(self.links.size)
+        t[self._pb] += q   # + k_{i−½}(ε_i − ε_{i−1}) on link b = i (each link is b of one pair at most)
+        t[self._pa] -= q   # − k_{i+½}(ε_{i+1} − ε_i) on link a = i
+        T[self.links] = t / self.L0
+        return T
+
+    def energy(self, X):
+        """E [erg/cm] of the positions X."""
+        if self.c == 0.0:
+            return 0.0
+        q = self._strain_jumps(X)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return float(0.5 * np.sum(np.where(self.k_pair > 0, q * q / self.k_pair, 0.0)))

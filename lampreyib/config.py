@@ -65,6 +65,12 @@ class NumericsConfig:
     #: the grid cannot resolve, and explicitly that coupling is unstable at the grid scale.
     #: σ = h removes wavelengths of 2h (factor 0.007) and keeps the body wave (0.99 at 0.8 L).
     muscle_rate_smooth_h: float = 1.0
+    #: strength c of a penalty on strain differences between neighbouring lateral links
+    #: (lampreyib.body.SpacingRegulariser; 0: none, the study's runs). It resists the
+    #: link-by-link alternation of lengths that builds up with the grid's period in the
+    #: shortened, active parts of the sides, with c times the collagen's stiffness, and leaves
+    #: uniform and smoothly varying strains alone.
+    lateral_spacing_c: float = 0.0
 
 
 @dataclass
@@ -145,7 +151,8 @@ class SwimmerConfig:
                 v = getattr(obj, f.name)
                 if f.name in ("kernel", "fft") or (f.name == "Fmax" and v is None):
                     continue
-                num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h"))
+                num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h",
+                                                                    "lateral_spacing_c"))
         if not (0 < self.activation.duty < 1):
             raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
         from .fluid import FFT_BACKENDS, fftw_available

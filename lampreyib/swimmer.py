@@ -27,7 +27,7 @@ import numpy as np
 from scipy.fft import next_fast_len
 
 from . import activation as act
-from .body import BodyConfig, build_body
+from .body import BodyConfig, SpacingRegulariser, build_body
 from .codes import parse_code
 from .config import SwimmerConfig
 from .errors import LampreyError
@@ -105,6 +105,8 @@ class Swimmer:
 
             self._smooth = csr_matrix(S)
         self._cK = self.beta * b.structure.link_K
+        c_sp = float(config.numerics.lateral_spacing_c)
+        self.spacing = SpacingRegulariser(b, c_sp) if c_sp > 0 else None
         if 0 < self.tau_v < self.dt:
             raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
         fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu, fft=fc.fft)
@@ -160,6 +162,8 @@ class Swimmer:
         T = d.link_tension(Pc)
         if self.beta > 0:
             T = T + self._cK * self.ib.structure.link_rates(X, V)
+        if self.spacing is not None:
+            T = T + self.spacing.tension(X)
         return self.ib.structure.forces(X, link_tension=T)
 
     def step(self):
@@ -227,7 +231,8 @@ class Swimmer:
         return {"W_pos": self.W_pos.copy(), "W_neg": self.W_neg.copy(), "com": com,
                 "W_pos_mrate": np.float64(self.W_pos_mrate.sum()), "W_neg_mrate": np.float64(self.W_neg_mrate.sum()),
                 "kinetic": np.float64(self.ib.fluid.kinetic_energy()),
-                "elastic": np.float64(s.elastic_energy(self.ib.X)),
+                "elastic": np.float64(s.elastic_energy(self.ib.X)
+                                      + (self.spacing.energy(self.ib.X) if self.spacing is not None else 0.0)),
                 "muscle_power": np.float64(-np.dot(self.force, self.dLdt))}
 
     # -- static metadata stored with the run -----------------------------------------------

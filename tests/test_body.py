@@ -287,3 +287,62 @@ def test_bad_stimulus_input():
         w.stimulus(float("nan"), [1.0], 0)
     with pytest.raises(LampreyError, match="kappa0"):
         B.bending_test(B.build_body(B.BodyConfig(n_segments=20)), kappa0=-1.0)
+
+
+# ----------------------------------------------------------------------------- spacing regulariser
+
+
+def test_spacing_regulariser_is_the_gradient_of_its_energy(body):
+    """T_i = ∂E/∂ℓ_i: the node forces it gives equal −∂E/∂X by central differences (step 1e-7 cm,
+    to 1e-6 relative of the largest force), sum to zero force and torque (1e-12 of Σ|F|), and
+    vanish for a uniform strain (1e-9 of the alternating-mode tension below)."""
+    st = body.structure
+    reg = B.SpacingRegulariser(body, 1.0)
+    rng = np.random.default_rng(3)
+    X = st.X + rng.normal(0.0, 5e-4, st.X.shape)
+    F = st.forces(X, link_tension=reg.tension(X)) - st.forces(X)
+    lateral = np.concatenate([body.left, body.right])
+    e = 1e-7
+    fmax = np.abs(F).max()
+    for k in rng.choice(lateral, 12, replace=False):
+        for d in range(2):
+            Xp, Xm = X.copy(), X.copy()
+            Xp[k, d] += e
+            Xm[k, d] -= e
+            g = -(reg.energy(Xp) - reg.energy(Xm)) / (2 * e)
+            assert abs(g - F[k, d]) <= 1e-6 * fmax
+    assert np.all(np.abs(F[body.midline]) == 0.0)   # lateral links only
+    scale = np.abs(F).sum()
+    assert np.all(np.abs(F.sum(axis=0)) <= 1e-12 * scale)
+    assert abs(np.sum(X[:, 0] * F[:, 1] - X[:, 1] * F[:, 0])) <= 1e-12 * scale * np.abs(X).max()
+    # a uniform strain (the body scaled about its head) gives no tension
+    T_uniform = reg.tension(st.X[0] + 1.02 * (st.X - st.X[0])).copy()
+    assert np.abs(T_uniform).max() <= 1e-9 * np.abs(F).max()
+    assert reg.energy(st.X) <= 1e-20   # round-off of ℓ/L0 − 1 at rest
+
+
+def test_spacing_regulariser_resists_alternation_like_the_collagen(body):
+    """An alternating strain ±δ of the lateral links of one side (nodes displaced along the side)
+    gets, away from the ends, the tension c·K_i·L0_i·ε_i, what the collagen puts up against a
+    stretch ε_i (to 2 %: K L0² varies slowly between neighbours); the tension is linear in c."""
+    st = body.structure
+    left = body.left
+    X = st.X.copy()
+    dlt = 1e-3
+    # node i of the left side moved along x so that link i has strain ≈ (−1)^i δ
+    L0 = st.link_R[body.links["left"]]
+    shift = np.concatenate([[0.0], np.cumsum(L0 * dlt * (-1.0) ** np.arange(L0.size))])
+    X[left, 0] += shift
+    r1 = B.SpacingRegulariser(body, 1.0)
+    r3 = B.SpacingRegulariser(body, 3.0)
+    T1 = r1.tension(X)[body.links["left"]].copy()
+    T3 = r3.tension(X)[body.links["left"]].copy()
+    np.testing.assert_allclose(T3, 3.0 * T1, rtol=1e-12, atol=0)
+    K = st.link_K[body.links["left"]]
+    eps = st.link_lengths(X)[body.links["left"]] / L0 - 1.0
+    inner = slice(10, L0.size - 10)
+    expect = K * L0 * eps
+    np.testing.assert_allclose(T1[inner], expect[inner], rtol=0.02)
+    assert np.all(np.sign(T1[inner]) == np.sign(eps[inner]))   # longer links pulled shorter
+    with pytest.raises(LampreyError, match="spacing"):
+        B.SpacingRegulariser(body, -1.0)

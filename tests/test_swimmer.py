@@ -22,9 +22,14 @@ def small(code="VLWσ", t_end=0.2):
     return cfg
 
 
-def test_internal_forces_sum_to_zero_force_and_torque():
-    """Springs plus muscles: Σ F = 0 and Σ X × F = 0 at every step (relative to Σ|F|)."""
-    sw = Swimmer(small())
+@pytest.mark.parametrize("spacing_c", [0.0, 1.0])
+def test_internal_forces_sum_to_zero_force_and_torque(spacing_c):
+    """Springs plus muscles (and the lateral spacing regulariser where it is on): Σ F = 0 and
+    Σ X × F = 0 at every step (relative to Σ|F|)."""
+    cfg = small()
+    cfg.numerics.lateral_spacing_c = spacing_c
+    sw = Swimmer(cfg)
+    assert (sw.spacing is not None) == (spacing_c > 0)
     seen = []
     orig = sw._forces
 
