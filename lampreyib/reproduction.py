@@ -393,3 +393,26 @@ def headings(run, every=1.0):
     the swimmer starts out in, counter-clockwise; unwrapped)."""
     starts, d, _ = _interval_displacements(run, every)
     return starts, np.degrees(np.unwrap(np.arctan2(-d[:, 1], -d[:, 0])))
+
+
+def link_alternation(L, side, s):
+    """How strongly neighbouring lateral links alternate in length: for each row of L
+    ((n_t, n_seg) or (n_seg,), segment lengths over L0), the larger over the two sides of
+    rms(Δ²L)/4, with Δ² the second difference along the side (links ordered by arclength s).
+    An alternating pattern ±δ gives δ; a smooth length profile gives nearly 0 (a sine of
+    wavelength λ segments and amplitude a gives a·(2 sin(π/λ))²/(4√2))."""
+    L = np.asarray(L, dtype=float)
+    one = L.ndim == 1
+    L = np.atleast_2d(L)
+    side, s = np.asarray(side), np.asarray(s, dtype=float)
+    if L.shape[1] != side.size or side.size != s.size:
+        raise LampreyError(f"link_alternation: L has {L.shape[1]} segments, side {side.size}, s {s.size}")
+    out = np.zeros(L.shape[0])
+    for sd in np.unique(side):
+        idx = np.flatnonzero(side == sd)
+        if idx.size < 3:
+            continue
+        idx = idx[np.argsort(s[idx], kind="stable")]
+        d2 = np.diff(L[:, idx], n=2, axis=1)
+        out = np.maximum(out, np.sqrt(np.mean(d2 * d2, axis=1)) / 4.0)
+    return out[0] if one else out

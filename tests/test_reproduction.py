@@ -169,3 +169,23 @@ def test_interval_speeds_and_separation_from_start(tmp_path):
     np.testing.assert_allclose(d, 0.01 * np.abs(x), atol=1e-12)
     _, d = R.separation(tmp_path / "a", tmp_path / "b")
     np.testing.assert_allclose(d, 7.0 + 0.01 * x, atol=1e-12)
+
+
+def test_link_alternation_known_answers():
+    """±δ alternation gives δ (to round-off); a sine of wavelength λ segments gives its closed
+    form; the larger side counts; ordering by arclength, not by index."""
+    n = 200
+    s = np.tile(np.arange(n, dtype=float), 2)
+    side = np.repeat([0, 1], n)
+    alt = 1.0 + 0.03 * (-1.0) ** np.arange(n)
+    smooth = 1.0 + 0.1 * np.sin(2 * np.pi * np.arange(n) / 80.0)
+    L = np.concatenate([smooth, alt])
+    assert abs(R.link_alternation(L, side, s) - 0.03) < 1e-12
+    a_s = R.link_alternation(np.concatenate([smooth, smooth]), side, s)
+    expect = 0.1 * (2 * np.sin(np.pi / 80.0)) ** 2 / (4 * np.sqrt(2))
+    assert abs(a_s - expect) < 0.02 * expect
+    perm = np.random.default_rng(0).permutation(2 * n)
+    both = np.vstack([L, np.concatenate([smooth, smooth])])
+    np.testing.assert_allclose(R.link_alternation(both[:, perm], side[perm], s[perm]), [0.03, a_s], rtol=1e-12)
+    with pytest.raises(Exception, match="segments"):
+        R.link_alternation(L[:-1], side, s)

@@ -3,9 +3,10 @@
 usage: python dev/swimming/compact_study.py [--out DIR] [--name FORMAT] RUN [RUN ...]
 
 Each compact run goes to DIR/NAME, NAME formatted from the run's configuration with the fields
-code (σ written s), Lx, Ly, nx and dt: the default, for the domain study, is
+code (σ written s), Lx, Ly, nx, dt and c (numerics.lateral_spacing_c, 0 where absent): the default, for the domain study, is
 figures/data/domain/{code}_{Lx:g}x{Ly:g}; the grid study uses
---out figures/data/resolution --name "{code}_nx{nx}_dt{dt:g}". The muscle state is kept for the
+--out figures/data/resolution --name "{code}_nx{nx}_dt{dt:g}", the spacing study
+--out figures/data/spacing --name "{code}_nx{nx}_c{c:g}". The muscle state is kept for the
 last 2 s (the book uses the centre of mass and the kinematics).
 """
 import argparse
@@ -27,7 +28,7 @@ for path in a.runs:
     fl = r.config["fluid"]
     t_end = float(r.config["t_end"])
     name = a.name.format(code=parse_code(r.config["code"]).path_name, Lx=fl["Lx_L"], Ly=fl["Ly_L"], nx=fl["nx"],
-                         dt=r.config["numerics"]["dt"])
+                         dt=r.config["numerics"]["dt"], c=r.config["numerics"].get("lateral_spacing_c", 0.0))
     kw = dict(COMPACT_PAPER, muscle_window=(max(0.0, t_end - 2.0), t_end))
     out = store.compact(path, Path(a.out) / name, **kw)
     print(f"{path} -> {out} ({out.stat().st_size / 1e6:.2f} MB)")
