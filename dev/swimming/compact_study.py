@@ -7,7 +7,9 @@ code (σ written s), Lx, Ly, nx, dt and c (numerics.lateral_spacing_c, 0 where a
 figures/data/domain/{code}_{Lx:g}x{Ly:g}; the grid study uses
 --out figures/data/resolution --name "{code}_nx{nx}_dt{dt:g}", the spacing study
 --out figures/data/spacing --name "{code}_nx{nx}_c{c:g}". The muscle state is kept for the
-last 2 s (the book uses the centre of mass and the kinematics).
+last 2 s (the book uses the centre of mass and the kinematics), every fourth segment at 50 Hz;
+--every-segment keeps every segment (the alternation of neighbouring links needs them) for the
+whole run, every --muscle-stride-th sample of the run's 100 Hz (default 10: 10 Hz).
 """
 import argparse
 from pathlib import Path
@@ -22,6 +24,8 @@ p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 p.add_argument("runs", nargs="+")
 p.add_argument("--out", default=str(DATA / "domain"))
 p.add_argument("--name", default="{code}_{Lx:g}x{Ly:g}")
+p.add_argument("--every-segment", action="store_true")
+p.add_argument("--muscle-stride", type=int, default=10)
 a = p.parse_args()
 for path in a.runs:
     r = store.Run(path)
@@ -30,5 +34,7 @@ for path in a.runs:
     name = a.name.format(code=parse_code(r.config["code"]).path_name, Lx=fl["Lx_L"], Ly=fl["Ly_L"], nx=fl["nx"],
                          dt=r.config["numerics"]["dt"], c=r.config["numerics"].get("lateral_spacing_c", 0.0))
     kw = dict(COMPACT_PAPER, muscle_window=(max(0.0, t_end - 2.0), t_end))
+    if a.every_segment:
+        kw.update(muscle_every=1, muscle_stride=a.muscle_stride, muscle_window=None)
     out = store.compact(path, Path(a.out) / name, **kw)
     print(f"{path} -> {out} ({out.stat().st_size / 1e6:.2f} MB)")
