@@ -22,12 +22,13 @@ def small(code="VLWσ", t_end=0.2):
     return cfg
 
 
-@pytest.mark.parametrize("spacing_c", [0.0, 1.0])
-def test_internal_forces_sum_to_zero_force_and_torque(spacing_c):
-    """Springs plus muscles (and the lateral spacing regulariser where it is on): Σ F = 0 and
-    Σ X × F = 0 at every step (relative to Σ|F|)."""
+@pytest.mark.parametrize("spacing_c, beta", [(0.0, 0.0), (1.0, 0.0), (1.0, 2e-5)])
+def test_internal_forces_sum_to_zero_force_and_torque(spacing_c, beta):
+    """Springs plus muscles (and the lateral spacing regulariser and the link damping where they
+    are on): Σ F = 0 and Σ X × F = 0 at every step (relative to Σ|F|)."""
     cfg = small()
     cfg.numerics.lateral_spacing_c = spacing_c
+    cfg.numerics.link_damping_s = beta
     sw = Swimmer(cfg)
     assert (sw.spacing is not None) == (spacing_c > 0)
     seen = []
@@ -48,6 +49,31 @@ def test_internal_forces_sum_to_zero_force_and_torque(spacing_c):
         torque = np.sum(X[:, 0] * F[:, 1] - X[:, 1] * F[:, 0])
         assert np.all(np.abs(tot) <= 1e-12 * scale)
         assert abs(torque) <= 1e-12 * scale * np.abs(X).max()
+
+
+def test_link_damping_is_a_dissipative_tension_along_the_links():
+    """numerics.link_damping_s = β adds the tension β·K·dℓ/dt on every link: the difference of the
+    forces with and without it, at one state, is the force of that tension (to 1e-10 of the
+    largest total force: the round-off of a difference of two totals), and its power on the
+    nodes is ≤ 0 (it only removes energy)."""
+    cfg = small(t_end=0.3)
+    sw = Swimmer(cfg)
+    for _ in range(1000):   # into the motion: the muscles are on from 0.13 s
+        sw.step()
+    X, V = sw.ib.X.copy(), sw.ib.U.copy()
+    st = sw.ib.structure
+    state = sw.state_dict()
+    F0 = sw._forces(sw.t, X, V).copy()
+    cfg_b = small(t_end=0.3)
+    cfg_b.numerics.link_damping_s = 2e-5
+    sb = Swimmer(cfg_b)
+    sb.load_state(state)
+    F1 = sb._forces(sb.t, X, V).copy()
+    T = 2e-5 * st.link_K * st.link_rates(X, V)
+    Fd = st.forces(X, link_tension=T) - st.forces(X)
+    np.testing.assert_allclose(F1 - F0, Fd, rtol=0, atol=1e-10 * np.abs(F0).max())
+    assert np.abs(Fd).max() > 1e3 * 1e-10 * np.abs(F0).max()   # the damping is well above that tolerance
+    assert float(np.sum(Fd * V)) <= 0.0
 
 
 def final(d):
