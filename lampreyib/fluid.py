@@ -388,27 +388,18 @@ class FFTWTransforms:
             fy.execute()
         return self._uh, self._vh
 
-    def inverse(self, uh, vh, out=None):
-        """Unnormalised inverse transforms of uh, vh (consumed): into ``out`` (a pair of aligned
-        (ny, nx) arrays, see :meth:`output_pair`), or as new aligned arrays."""
-        res = []
+    def inverse(self, uh, vh):
+        """Unnormalised inverse transforms of uh, vh (consumed) as new aligned arrays."""
+        out = []
         iy, ix = self._iy, self._ix
-        for k, h in enumerate((uh, vh)):
+        for h in (uh, vh):
             iy.update_arrays(h, h)
             iy.execute()
-            o = _pyfftw.empty_aligned((self.ny, self.nx), dtype="float64") if out is None else out[k]
+            o = _pyfftw.empty_aligned((self.ny, self.nx), dtype="float64")
             ix.update_arrays(h, o)
             ix.execute()
-            res.append(o)
-        return res[0], res[1]
-
-    def output_pair(self):
-        """Two aligned (ny, nx) arrays for :meth:`inverse`'s ``out``. The solver keeps two such
-        pairs and writes each step's velocity into the one that does not hold the current
-        velocity: a fresh 0.85-MB array per component and step costs its page faults, about a
-        tenth of the four transforms on the paper's grid."""
-        return (_pyfftw.empty_aligned((self.ny, self.nx), dtype="float64"),
-                _pyfftw.empty_aligned((self.ny, self.nx), dtype="float64"))
+            out.append(o)
+        return out[0], out[1]
 
 
 def make_fft(grid, fft="auto"):
@@ -470,7 +461,6 @@ class FluidSolver:
         self._ru = self.fft.empty(shp)
         self._rv = self.fft.empty(shp)
         self._rowbuf = np.zeros(9 * (grid.nx + 4))
-        self._out_pairs = None   # the inverse transforms' two output pairs (FFTW), made on first use
         self._factors_dt = None  # dt of the cached spectral factors
         self.dt_old = 0.0  # 0: no previous advection term (first step is forward Euler)
         self.t = 0.0
@@ -612,15 +602,7 @@ class FluidSolver:
             _fluid.spectral_solve_cached(uh, vh, g.ax, g.ay, self._S, self._Q)
         else:
             uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
-        if hasattr(self.fft, "output_pair"):
-            # two output pairs, alternating: the new velocity goes into the pair that does not
-            # hold the current one (the IB integrator reads both in the same step)
-            if self._out_pairs is None:
-                self._out_pairs = [self.fft.output_pair(), self.fft.output_pair()]
-            pair = self._out_pairs[0] if self._out_pairs[0][0] is not self.u else self._out_pairs[1]
-            self.u, self.v = self.fft.inverse(uh, vh, out=pair)
-        else:
-            self.u, self.v = self.fft.inverse(uh, vh)
+        self.u, self.v = self.fft.inverse(uh, vh)
         # a non-finite value anywhere reaches every point through the FFTs: one row suffices
         finite = bool(np.isfinite(self.u[0].sum() + self.v[0].sum()))
         self.dt_old = dt
@@ -647,19 +629,11 @@ def fft_floor(grid, rounds=10, arrays=None, per_round=20, fft="scipy"):
         b[...] = a
     else:
         a, b = arrays
-    # the inverse writes where the step's does: into two alternating output pairs (FFTW), or
-    # into new arrays (scipy.fft)
-    pairs = [tr.output_pair(), tr.output_pair()] if hasattr(tr, "output_pair") else None
     best = np.inf
-    k = 0
     for _ in range(max(1, rounds)):
         t0 = time.perf_counter()
         for _ in range(per_round):
             ah, bh = tr.forward(a, b)
-            if pairs is None:
-                tr.inverse(ah, bh)
-            else:
-                tr.inverse(ah, bh, out=pairs[k])
-                k ^= 1
+            tr.inverse(ah, bh)
         best = min(best, (time.perf_counter() - t0) / per_round)
     return best * 1e3
