@@ -755,7 +755,6 @@ class SpacingRegulariser:
             raise LampreyError(f"lateral spacing regularisation c = {c!r}; expected a finite number >= 0")
         self.c = c
         st = body.structure
-        self.n_links = st.n_links
         sides = [np.arange(st.n_links)[body.links["left"]], np.arange(st.n_links)[body.links["right"]]]
         self.links = np.concatenate(sides)
         # pairs (a, b) of neighbouring links along a side, as positions in self.links
@@ -770,9 +769,9 @@ class SpacingRegulariser:
         self._T = np.zeros(st.n_links)
 
     def _strain_jumps(self, X):
-        ell = self._st.link_lengths(X)[self.links]
-        eps = ell / self.L0 - 1.0
-        return self.k_pair * (eps[self._pb] - eps[self._pa])
+        """ε_{i+1} − ε_i for every pair of neighbouring lateral links."""
+        eps = self._st.link_lengths(X)[self.links] / self.L0 - 1.0
+        return eps[self._pb] - eps[self._pa]
 
     def tension(self, X, out=None):
         """(M,) tension [dyn/cm] on every link of the structure (zero off the lateral links)."""
@@ -780,7 +779,7 @@ class SpacingRegulariser:
         T[...] = 0.0
         if self.c == 0.0:
             return T
-        q = self._strain_jumps(X)   # k_{i+½}(ε_{i+1} − ε_i) per pair
+        q = self.k_pair * self._strain_jumps(X)   # k_{i+½}(ε_{i+1} − ε_i) per pair
         t = np.zeros(self.links.size)
         t[self._pb] += q   # + k_{i−½}(ε_i − ε_{i−1}) on link b = i (each link is b of one pair at most)
         t[self._pa] -= q   # − k_{i+½}(ε_{i+1} − ε_i) on link a = i
@@ -791,6 +790,5 @@ class SpacingRegulariser:
         """E [erg/cm] of the positions X."""
         if self.c == 0.0:
             return 0.0
-        q = self._strain_jumps(X)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return float(0.5 * np.sum(np.where(self.k_pair > 0, q * q / self.k_pair, 0.0)))
+        d = self._strain_jumps(X)
+        return float(0.5 * np.sum(self.k_pair * d * d))
