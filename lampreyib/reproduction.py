@@ -360,6 +360,21 @@ def _interval_displacements(run, every, t_end=None):
     return starts, (com[j] - com[i]).reshape(-1, 2), t[j] - t[i]
 
 
+def window_means(run, width=0.5, t_end=None, name="muscle_power"):
+    """The mean of the energy series ``name`` (default the muscles' power, erg/s) over
+    successive windows [a, a + width) from 0 up to ``t_end`` (default: the run's end; a last
+    window that would hold less than half its width is left out): (window starts, means).
+    The book flags a run as numerically unstable by the lowest half-second mean of the muscle
+    power (a free swimmer's muscles cannot absorb energy on average)."""
+    from .store import Run
+
+    e = (run if isinstance(run, Run) else Run(run))["energy"]
+    t, y = np.asarray(e["t"]), np.asarray(e[name])
+    t_end = float(t[-1]) if t_end is None else float(t_end)
+    starts = np.arange(0.0, t_end - 0.5 * width, width)
+    return starts, np.array([y[(t >= a) & (t < a + width)].mean() for a in starts])
+
+
 def interval_speeds(run, every=1.0, t_end=None):
     """The mean speed of the centre of mass over successive intervals of ``every`` seconds up
     to ``t_end`` (default: the run's end): (interval starts, speeds; run units, cm/s), each

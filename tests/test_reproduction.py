@@ -189,3 +189,23 @@ def test_link_alternation_known_answers():
     np.testing.assert_allclose(R.link_alternation(both[:, perm], side[perm], s[perm]), [0.03, a_s], rtol=1e-12)
     with pytest.raises(Exception, match="segments"):
         R.link_alternation(L[:-1], side, s)
+
+
+def test_window_means_of_a_known_series(tmp_path):
+    """Muscle power sampled at 100 Hz: 1 for t < 1 s, then −2 (t in [0, 2.5]). Half-second
+    windows [0, 0.5) … [2, 2.5) give 1, 1, −2, −2, −2 exactly; a t_end of 1.2 s keeps two
+    windows (the third would hold under half its width), quarter seconds to 1 s four."""
+    from lampreyib import store
+
+    t = np.round(np.arange(0, 251) * 0.01, 10)
+    p = np.where(t < 1.0, 1.0, -2.0)
+    store.write_h5(tmp_path / store.RUN_FILE, {"energy": {"t": t, "muscle_power": p}},
+                   {"config": {}, "provenance": {}, "metadata": {}})
+    s, m = R.window_means(tmp_path)
+    np.testing.assert_allclose(s, [0, 0.5, 1.0, 1.5, 2.0])
+    np.testing.assert_array_equal(m, [1, 1, -2, -2, -2])
+    s, m = R.window_means(store.Run(tmp_path), 0.5, t_end=1.2)
+    np.testing.assert_allclose(s, [0, 0.5])
+    s, m = R.window_means(tmp_path, 0.25, t_end=1.0)
+    np.testing.assert_allclose(s, [0, 0.25, 0.5, 0.75])
+    np.testing.assert_array_equal(m, [1, 1, 1, 1])

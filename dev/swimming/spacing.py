@@ -13,7 +13,7 @@ import json
 
 import numpy as np
 
-from lampreyib.reproduction import interval_speeds, link_alternation, separation
+from lampreyib.reproduction import interval_speeds, link_alternation, separation, window_means
 from lampreyib.store import Run
 
 
@@ -25,8 +25,7 @@ def summary(r, L):
     tm = np.asarray(m["t"])
     alt = link_alternation(np.asarray(m["L"]), np.asarray(st["side"]), np.asarray(st["s_muscle"]))
     marks = np.arange(0.5, t_end + 1e-9, 0.5)
-    P = np.asarray(e["muscle_power"])
-    pm = [float(P[(t >= a) & (t < a + 0.5)].mean()) for a in np.arange(0.0, t_end - 0.25, 0.5)]
+    pm = window_means(r, 0.5, t_end)[1]
     return {"nx": r.config["fluid"]["nx"], "c": r.config["numerics"].get("lateral_spacing_c", 0.0),
             "t_end": t_end, "alternation_L0": {f"{s:g}": round(float(np.interp(s, tm, alt)), 4) for s in marks},
             "U_half_s_Ls": (interval_speeds(r, every=0.5, t_end=t_end)[1] / L).round(3).tolist(),
