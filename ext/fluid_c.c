@@ -3,9 +3,13 @@
  * u[j, i] at (i h, (j+1/2) h), v[j, i] at ((i+1/2) h, j h).
  *
  * fluid_explicit_rhs: advection N = div(u u) in conservative flux form with kappa-scheme face
- * values (nuh, nvh: N of the previous step in, this step's N out), r = u/dt + (nu/2) L u - (c_new N + c_old N_old) + f/rho, in one pass. Each row's
- * needed neighbours are copied into padded row buffers so that the inner loops have no
- * branches (and vectorise).
+ * values (nuh, nvh: N of the previous step in, this step's N out),
+ * r = u/dt + (nu/2) L u - (c_new N + c_old N_old) + f/rho, in one pass, one loop per row
+ * (row_fused). The periodic edge columns read small copied windows, so that the inner loops
+ * have no branches (and vectorise).
+ *
+ * fluid_spectral_solve_cached: the Crank-Nicolson Helmholtz solve and the exact projection in
+ * Fourier space, with the real factors precomputed per dt.
  */
 #include <math.h>
 #include <string.h>
@@ -51,29 +55,6 @@ static inline __attribute__((always_inline)) void window(double *restrict w, con
     }
 }
 
-static inline __attribute__((always_inline)) void row_fluxes(ptrdiff_t nx, const double *restrict U, const double *restrict V,
-                       const double *restrict VP, const double *restrict urm, const double *restrict ur,
-                       const double *restrict urp, const double *restrict urp2,
-                       const double *restrict vrm, const double *restrict vr,
-                       const double *restrict vrp, const double *restrict vrp2, double ck,
-                       double *restrict FX, double *restrict FY, double *restrict GX, double *restrict GY)
-{
-    for (ptrdiff_t i = 0; i < nx; i++) {
-        /* u-flux in x at cell centre (i+1/2, j+1/2) */
-        double a = 0.5 * (U[i] + U[i + 1]);
-        FX[i] = face(a, U[i - 1], U[i], U[i + 1], U[i + 2], ck);
-        /* u-flux in y at corner (i, j+1) */
-        double b = 0.5 * (VP[i - 1] + VP[i]);
-        FY[i] = face(b, urm[i], ur[i], urp[i], urp2[i], ck);
-        /* v-flux in x at corner (i, j) */
-        a = 0.5 * (urm[i] + ur[i]);
-        GX[i] = face(a, V[i - 2], V[i - 1], V[i], V[i + 1], ck);
-        /* v-flux in y at cell centre (i+1/2, j+1/2) */
-        b = 0.5 * (vr[i] + vrp[i]);
-        GY[i] = face(b, vrm[i], vr[i], vrp[i], vrp2[i], ck);
-    }
-}
-
 /* max(m, bits of |q|): the IEEE-754 bit patterns of non-negative doubles order like the
  * numbers, and NaN/inf patterns lie above every finite one, so one integer max (which
  * vectorises, unlike a floating max that must honour NaN) gives max|q| and the finite test. */
@@ -85,29 +66,43 @@ static inline __attribute__((always_inline)) int64_t absmax_bits(const double *q
     return b > m ? b : m;
 }
 
-/* The right-hand side of row j, and max|u|, max|v| of the row, in one loop (a separate loop
- * for the maxima, or nuhr/nvhr without restrict, made the pass ~15% slower). */
-static inline __attribute__((always_inline)) void row_rhs(ptrdiff_t nx, const double *restrict U, const double *restrict V,
-                    const double *restrict urm, const double *restrict urp,
-                    const double *restrict vrm, const double *restrict vrp,
-                    const double *restrict FX, const double *restrict FYH, const double *restrict FYL,
-                    const double *restrict GX, const double *restrict GYH, const double *restrict GYL,
-                    double *restrict nuhr, double *restrict nvhr,
-                    double ih, double idt, double hnu, double c_new, double c_old,
-                    double *restrict rur, double *restrict rvr,
-                    int64_t *umax, int64_t *vmax)
+/* Row j in one loop: the fluxes through both x-faces of each u and v point are computed
+ * there (each x-face twice, by its two neighbours) rather than stored and read back, and the
+ * y-fluxes through the upper faces are stored for the next row (FYH, GYH) while the lower
+ * ones come from the previous row (FYL, GYL). The loop is limited by loads, not arithmetic:
+ * this order needs ~24 loads and 6 stores per point against ~38 and 8 for fluxes first and
+ * differences second, for ~20% more arithmetic. U, V, VP, URM: rows j (u, v), j+1 (v), j-1
+ * (u), readable at columns i-2..i+2; the rest at column i. Also max|u|, max|v| of the row. */
+static inline __attribute__((always_inline)) void row_fused(ptrdiff_t nx, const double *restrict U, const double *restrict V,
+                    const double *restrict VP, const double *restrict URM, const double *restrict urp,
+                    const double *restrict urp2, const double *restrict vrm, const double *restrict vrp,
+                    const double *restrict vrp2, const double *restrict FYL, const double *restrict GYL,
+                    double *restrict FYH, double *restrict GYH, double *restrict nuhr, double *restrict nvhr,
+                    double ih, double idt, double hnu, double c_new, double c_old, double ck,
+                    double *restrict rur, double *restrict rvr, int64_t *umax, int64_t *vmax)
 {
     int64_t mu = *umax, mv = *vmax;
     for (ptrdiff_t i = 0; i < nx; i++) {
-        double nlu = (FX[i + 1] - FX[i] + FYH[i] - FYL[i]) * ih;
-        double nlv = (GX[i + 1] - GX[i] + GYH[i] - GYL[i]) * ih;
-        double x = U[i];
-        double lap = U[i - 1] + U[i + 1] + urm[i] + urp[i] - 4.0 * x;
-        rur[i] = x * idt + hnu * lap - (c_new * nlu + c_old * nuhr[i]);
+        const double um2 = U[i - 2], um1 = U[i - 1], u0 = U[i], u1 = U[i + 1], u2 = U[i + 2];
+        const double vm2 = V[i - 2], vm1 = V[i - 1], v0 = V[i], v1 = V[i + 1], v2 = V[i + 2];
+        const double w0 = URM[i], w1 = URM[i + 1];
+        /* u: x-faces at cell centres i-1/2, i+1/2; y-face at the corner (i, j+1) */
+        const double fxl = face(0.5 * (um1 + u0), um2, um1, u0, u1, ck);
+        const double fxr = face(0.5 * (u0 + u1), um1, u0, u1, u2, ck);
+        const double fyh = face(0.5 * (VP[i - 1] + VP[i]), w0, u0, urp[i], urp2[i], ck);
+        /* v: x-faces at the corners (i, j), (i+1, j); y-face at the cell centre (i, j+1/2) */
+        const double gx0 = face(0.5 * (w0 + u0), vm2, vm1, v0, v1, ck);
+        const double gx1 = face(0.5 * (w1 + u1), vm1, v0, v1, v2, ck);
+        const double gyh = face(0.5 * (v0 + vrp[i]), vrm[i], v0, vrp[i], vrp2[i], ck);
+        FYH[i] = fyh;
+        GYH[i] = gyh;
+        const double nlu = (fxr - fxl + fyh - FYL[i]) * ih;
+        const double nlv = (gx1 - gx0 + gyh - GYL[i]) * ih;
+        double lap = um1 + u1 + w0 + urp[i] - 4.0 * u0;
+        rur[i] = u0 * idt + hnu * lap - (c_new * nlu + c_old * nuhr[i]);
         nuhr[i] = nlu;
-        double y = V[i];
-        lap = V[i - 1] + V[i + 1] + vrm[i] + vrp[i] - 4.0 * y;
-        rvr[i] = y * idt + hnu * lap - (c_new * nlv + c_old * nvhr[i]);
+        lap = vm1 + v1 + vrm[i] + vrp[i] - 4.0 * v0;
+        rvr[i] = v0 * idt + hnu * lap - (c_new * nlv + c_old * nvhr[i]);
         nvhr[i] = nlv;
         mu = absmax_bits(U + i, mu);
         mv = absmax_bits(V + i, mv);
@@ -130,8 +125,7 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
     double *uj = buf;              /* padded rows */
     double *vj = buf + P;
     double *vjp = buf + 2 * P;
-    double *fx = buf + 3 * P;      /* fx[i+1] = flux at (i+1/2); fx[0] = fx[-1] */
-    double *gx = buf + 4 * P;      /* gx[i] at corner (i, j), gx[nx] = gx[0] */
+    double *umw = buf + 3 * P;     /* the periodic window of row j-1 of u */
     double *fylo = buf + 5 * P, *fyhi = buf + 6 * P;
     double *gylo = buf + 7 * P, *gyhi = buf + 8 * P;
     const double ih = 1.0 / h, idt = 1.0 / dt, hnu = 0.5 * nu / (h * h);
@@ -169,44 +163,27 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
         for (int part = 0; part < 3; part++) {
             const ptrdiff_t i0 = part == 0 ? 2 : (part == 1 ? 0 : nx - 2);
             const ptrdiff_t n = part == 0 ? nx - 4 : 2;
-            const double *U, *V, *VP;
+            if (n <= 0)
+                continue;
+            const double *U, *V, *VP, *URM;
             if (part == 0) {
                 U = ur + i0;
                 V = vr + i0;
                 VP = vrp + i0;
+                URM = urm + i0;
             } else {
                 window(uj, ur, nx, i0);
                 window(vj, vr, nx, i0);
                 window(vjp, vrp, nx, i0);
+                window(umw, urm, nx, i0);
                 U = uj + 2;
                 V = vj + 2;
                 VP = vjp + 2;
+                URM = umw + 2;
             }
-            if (n <= 0)
-                continue;
-            row_fluxes(n, U, V, VP, urm + i0, ur + i0, urp + i0, urp2 + i0, vrm + i0, vr + i0, vrp + i0,
-                       vrp2 + i0, ck, fx + 1 + i0, fyhi + i0, gx + i0, gyhi + i0);
-        }
-        fx[0] = fx[nx];
-        gx[nx] = gx[0];
-        for (int part = 0; part < 3; part++) {
-            const ptrdiff_t i0 = part == 0 ? 2 : (part == 1 ? 0 : nx - 2);
-            const ptrdiff_t n = part == 0 ? nx - 4 : 2;
-            const double *U, *V;
-            if (part == 0) {
-                U = ur + i0;
-                V = vr + i0;
-            } else {
-                window(uj, ur, nx, i0);
-                window(vj, vr, nx, i0);
-                U = uj + 2;
-                V = vj + 2;
-            }
-            if (n <= 0)
-                continue;
-            row_rhs(n, U, V, urm + i0, urp + i0, vrm + i0, vrp + i0, fx + i0, fyhi + i0, fylo + i0, gx + i0,
-                    gyhi + i0, gylo + i0, nuhr + i0, nvhr + i0, ih, idt, hnu, c_new, c_old, rur + i0, rvr + i0,
-                    &umax, &vmax);
+            row_fused(n, U, V, VP, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0, fylo + i0,
+                      gylo + i0, fyhi + i0, gyhi + i0, nuhr + i0, nvhr + i0, ih, idt, hnu, c_new, c_old, ck,
+                      rur + i0, rvr + i0, &umax, &vmax);
         }
         if (has_force) {
             double *fur = fu + (size_t)j * nx, *fvr = fv + (size_t)j * nx;
