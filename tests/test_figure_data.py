@@ -178,7 +178,7 @@ SIDE_STUDIES = {
     "domain": {("fluid", "Lx_L"), ("fluid", "Ly_L"), ("fluid", "nx"), ("fluid", "head_x_L"), ("t_end",)},
     "resolution": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "muscle_rate_smooth_h"), ("t_end",)},
     "spacing": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
-                ("numerics", "muscle_rate_filter_s"), ("t_end",)},
+                ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft")},
 }
 
 
@@ -196,7 +196,8 @@ def _flat(d, pre=()):
 def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
     """The book compares the domain and grid studies' runs with the study's run of the same
     code as 'the same but for the domain' ('the grid, time step and rate smoothing'; 'the grid,
-    time step, spacing regulariser, link damping and rate filter'). Each
+    time step, spacing regulariser, link damping and rate filter', and for a second run the FFT
+    library, a round-off perturbation as between the study's two sets). Each
     stored run (and each failed run's configuration) must differ from the study's
     configuration in those entries only, and at the same grid spacing for the domain study; a
     finished run carries its provenance (git commit, wall time)."""
