@@ -7,6 +7,7 @@ import glob
 import os
 
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
 from Cython.Build import cythonize
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -44,4 +45,18 @@ def extensions():
     )
 
 
-setup(ext_modules=extensions())
+class BuildExt(build_ext):
+    """``build_ext --inplace`` that puts each compiled module in place by a rename instead of
+    overwriting the existing file: a simulation that is running keeps the module it loaded
+    (a shared object overwritten in place changes the code under the running process)."""
+
+    def copy_file(self, infile, outfile, *args, **kwargs):
+        if not (self.inplace and os.path.exists(outfile)):
+            return super().copy_file(infile, outfile, *args, **kwargs)
+        tmp = f"{outfile}.tmp{os.getpid()}"
+        _, copied = super().copy_file(infile, tmp, *args, **kwargs)
+        os.replace(tmp, outfile)
+        return outfile, copied
+
+
+setup(ext_modules=extensions(), cmdclass={"build_ext": BuildExt})
