@@ -122,7 +122,7 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
                         double *umax_out, double *vmax_out, int *finite_out)
 {
     const int P = nx + 4;
-    double *uj = buf;              /* padded rows */
+    double *uj = buf;              /* the prologue's padded row; the edge columns' windows */
     double *vj = buf + P;
     double *vjp = buf + 2 * P;
     double *umw = buf + 3 * P;     /* the periodic window of row j-1 of u */
