@@ -460,7 +460,7 @@ class FluidSolver:
         self.fft = make_fft(grid, "scipy" if backend == "numpy" else fft)
         self._ru = self.fft.empty(shp)
         self._rv = self.fft.empty(shp)
-        self._rowbuf = np.zeros(9 * (grid.nx + 4))
+        self._rowbuf = np.zeros(_fluid.rowbuf_size(grid.nx) if _fluid is not None else 0)  # the compiled pass's scratch
         self._factors_dt = None  # dt of the cached spectral factors
         self.dt_old = 0.0  # 0: no previous advection term (first step is forward Euler)
         self.t = 0.0
