@@ -1,6 +1,7 @@
 """A prescribed travelling wave on the lamprey body, free to translate and rotate (self-propelled).
 
-usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU] [ROT] [H0]
+usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU] [ROT] [H0]   (JSON=PATH also writes the record,
+hydro_json.py)
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
 arclength so the midline keeps its length; lateral nodes at +-w(s)/2 along the normal.
@@ -69,10 +70,12 @@ while ibi.t < T:
         xs.append(ibi.X.mean(0)); ts.append(ibi.t)
         Q = ibi.X[:641]; hd.append(np.degrees(np.arctan2(-(Q[-1,1]-Q[0,1]), -(Q[-1,0]-Q[0,0]))))
 xs = np.array(xs); ts = np.array(ts)
+bins, speeds = [], []
 for q in np.arange(0, T, 0.5):
     sel = (ts >= q) & (ts < q + 0.5)
     if sel.sum() > 2:
         U = -np.polyfit(ts[sel], xs[sel, 0], 1)[0]; V = np.polyfit(ts[sel], xs[sel, 1], 1)[0]
+        bins.append(float(q)); speeds.append(float(np.hypot(U, V) / L))
         print(f"t {q:.1f}-{q+0.5:.1f}: Ux {U:7.3f} Uy {V:7.3f} cm/s  |U| {np.hypot(U,V)/L:6.3f} L/s  heading {np.mean(np.array(hd)[sel]):7.1f} deg", flush=True)
 print(f"rms tracking error {np.mean(err[len(err)//2:]):.3g} cm (h = {h:.3g})")
 import os
@@ -83,4 +86,16 @@ if os.environ.get("SNAP"):
     ax.imshow(w, origin="lower", extent=[0, g.Lx, 0, g.Ly], cmap="RdBu_r", vmin=-5, vmax=5)
     ax.plot(ibi.X[:, 0], ibi.X[:, 1], "k.", ms=0.5)
     fig.savefig(os.environ["SNAP"], dpi=110); print("vorticity shape", w.shape)
-print(f"wall {time.time()-t0:.0f} s")
+wall = time.time() - t0
+print(f"wall {wall:.0f} s")
+import hydro_json
+
+hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_cm": g.Lx, "Ly_cm": g.Ly, "T_s": T,
+                  "Kt": Kt, "amp_L": amp, "lambda_L": lam, "head_amp_fraction": H0, "period_s": 1.0, "mu": mu,
+                  "rho": 1.0, "rotation_free": bool(ROT), "dt": dt, "L_cm": L,
+                  "body": "build_body() defaults; midline y = A(s) sin(2 pi (s/lambda - t)), A = amp L (H0 + (1 - H0) s/L)"},
+                 {"t0": bins, "width_s": 0.5, "U_Ls": speeds,
+                  "tracking_rms_cm": float(np.mean(err[len(err) // 2:])),
+                  # the mean node position, every ~0.02 s (cm)
+                  "com_t": ts[::max(1, int(round(0.02 / (20 * dt))))].tolist(),
+                  "com_xy": xs[::max(1, int(round(0.02 / (20 * dt))))].tolist()}, wall)

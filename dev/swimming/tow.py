@@ -1,6 +1,6 @@
 """Tow the straight rigid body (all nodes tethered to targets moving at -U in x) and measure drag.
 
-usage: python tow.py NX U T [KT]
+usage: python tow.py NX U T [KT] [MU] [KAPPA]     (JSON=PATH also writes the record, hydro_json.py)
 Compares the drag per unit depth with the laminar flat-plate (Blasius) friction of both sides,
 D = 2 * 0.664 * rho U^2 L / sqrt(Re), Re = U L / nu.
 """
@@ -14,6 +14,7 @@ from lampreyib.body import build_body, LENGTH as L
 
 nx = int(sys.argv[1]); U = float(sys.argv[2]); T = float(sys.argv[3]); Kt = float(sys.argv[4]) if len(sys.argv) > 4 else 1e5
 mu = float(sys.argv[5]) if len(sys.argv) > 5 else 0.01
+kappa = float(sys.argv[6]) if len(sys.argv) > 6 else 1.0 / 3.0   # the advection scheme's κ
 h = 7.5 * L / nx
 ny = next_fast_len(int(round(3 * L / h)), real=True)
 g = Grid(nx, ny, h)
@@ -22,8 +23,8 @@ X0 = b.X0.copy()
 X0[:, 0] += 6 * L - X0[:, 0].min(); X0[:, 1] += 0.5 * g.Ly
 st = Structure(X0.copy()); st.add_targets(np.arange(st.n_nodes), Kt, X0.copy())
 dtc, _ = stiffness_dt_limit(g, st, X0); dt = min(0.5 * dtc, 0.25 * h / U)
-ibi = IBIntegrator(FluidSolver(g, mu=mu), st, X=X0)
-print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} (limit {dtc:.3g}) U {U} mu {mu}", flush=True)
+ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), st, X=X0)
+print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} (limit {dtc:.3g}) U {U} mu {mu} kappa {kappa:.4g}", flush=True)
 fx = []; ts = []; t0 = time.time()
 ramp = 0.2
 while ibi.t < T:
@@ -36,7 +37,18 @@ while ibi.t < T:
 fx = np.array(fx); ts = np.array(ts)
 Re = U * L / (mu)
 D_bl = 2 * 0.664 * U * U * L / np.sqrt(Re)
-for a in np.arange(0, T, 0.5):
+bins = np.arange(0, T, 0.5)
+drag = []
+for a in bins:
     sel = (ts >= a) & (ts < a + 0.5)
+    drag.append(-float(fx[sel].mean()))  # the force the targets apply against the motion
     print(f"t {a:.1f}-{a+0.5:.1f}: drag {fx[sel].mean():8.3f} dyn/cm   (Blasius both sides {D_bl:.3f}; Re {Re:.0f})", flush=True)
-print(f"wall {time.time()-t0:.0f} s")
+wall = time.time() - t0
+print(f"wall {wall:.0f} s")
+import hydro_json
+
+hydro_json.write({"kind": "tow", "nx": nx, "ny": ny, "h_cm": h, "Lx_cm": g.Lx, "Ly_cm": g.Ly, "U_cms": U, "T_s": T,
+                  "Kt": Kt, "mu": mu, "rho": 1.0, "kappa": kappa, "dt": dt, "dt_limit": dtc, "ramp_s": ramp,
+                  "body": "build_body() defaults, straight, every node on a target",
+                  "L_cm": L, "Re": Re, "blasius_drag": D_bl},
+                 {"t0": bins.tolist(), "width_s": 0.5, "drag": drag}, wall)
