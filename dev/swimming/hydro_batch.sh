@@ -1,0 +1,24 @@
+#!/bin/bash
+# The fluid and coupling without the muscles: the straight body towed at 0.5 L/s (tow.py) and a
+# prescribed travelling wave of the paper's amplitude and wavelength, free to swim (freewave.py),
+# on three grids, with a tenth of the viscosity, and with centred advection. Each run writes
+# figures/data/hydro/NAME.json (configuration, half-second series, provenance) and NAME.log;
+# a finished run is skipped, so the same command continues the batch.
+# usage: PY=.venv/bin/python bash dev/swimming/hydro_batch.sh   (from the repository root)
+cd "$(dirname "$0")/../.." || exit 1
+PY=${PY:-python}
+D=figures/data/hydro
+mkdir -p $D
+run() { name=$1; shift; [ -f $D/$name.json ] && return; echo "$name: $*"; JSON=$D/$name.json $PY "$@" > $D/$name.log 2>&1; }
+run tow_nx256 dev/swimming/tow.py 256 6.283 6
+run tow_nx512 dev/swimming/tow.py 512 6.283 6
+run tow_nx256_mu0.001 dev/swimming/tow.py 256 6.283 6 1e5 0.001
+run tow_nx512_mu0.001 dev/swimming/tow.py 512 6.283 6 1e5 0.001
+run tow_nx512_kappa1 dev/swimming/tow.py 512 6.283 6 1e5 0.01 1.0
+run wave_nx256 dev/swimming/freewave.py 256 8 1e5 0.12 0.8 0.01 1
+run wave_nx512 dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1
+run wave_nx512_mu0.001 dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.001 1
+run tow_nx1024 dev/swimming/tow.py 1024 6.283 6
+run wave_nx1024 dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1
+run tow_nx1024_mu0.001 dev/swimming/tow.py 1024 6.283 6 1e5 0.001
+echo done
