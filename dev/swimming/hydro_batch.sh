@@ -3,13 +3,14 @@
 # prescribed travelling wave of the paper's amplitude and wavelength, free to swim (freewave.py),
 # on three grids, with a tenth of the viscosity, and with centred advection. Each run writes
 # figures/data/hydro/NAME.json (configuration, half-second series, provenance) and NAME.log;
-# a finished run is skipped, so the same command continues the batch.
+# a run that has a .log (started, or finished) is skipped, so the same command continues the batch
+# and two copies can run side by side (delete a failed run's .log to run it again).
 # usage: PY=.venv/bin/python bash dev/swimming/hydro_batch.sh   (from the repository root)
 cd "$(dirname "$0")/../.." || exit 1
 PY=${PY:-python}
 D=figures/data/hydro
 mkdir -p $D
-run() { name=$1; shift; [ -f $D/$name.json ] && return; echo "$name: $*"; JSON=$D/$name.json $PY "$@" > $D/$name.log 2>&1; }
+run() { name=$1; shift; [ -f $D/$name.json ] || [ -f $D/$name.log ] && return; echo "$name: $*"; JSON=$D/$name.json $PY "$@" > $D/$name.log 2>&1; }
 run tow_nx256 dev/swimming/tow.py 256 6.283 6
 run tow_nx512 dev/swimming/tow.py 512 6.283 6
 run tow_nx256_mu0.001 dev/swimming/tow.py 256 6.283 6 1e5 0.001
@@ -21,4 +22,5 @@ run wave_nx512_mu0.001 dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.001 1
 run tow_nx1024 dev/swimming/tow.py 1024 6.283 6
 run wave_nx1024 dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1
 run tow_nx1024_mu0.001 dev/swimming/tow.py 1024 6.283 6 1e5 0.001
+run wave_nx2048 dev/swimming/freewave.py 2048 8 1e5 0.12 0.8 0.01 1
 echo done
