@@ -19,6 +19,7 @@ run tow_nx512_kappa1 dev/swimming/tow.py 512 6.283 6 1e5 0.01 1.0
 run wave_nx256 dev/swimming/freewave.py 256 8 1e5 0.12 0.8 0.01 1
 run wave_nx512 dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1
 run wave_nx512_mu0.001 dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.001 1
+run wave_nx512_kappa1 dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1 0.030303030303030304 1.0
 run tow_nx1024 dev/swimming/tow.py 1024 6.283 6
 run wave_nx1024 dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1
 run tow_nx1024_mu0.001 dev/swimming/tow.py 1024 6.283 6 1e5 0.001
