@@ -225,3 +225,40 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
         assert changed <= SIDE_STUDIES[study], (name, changed - SIDE_STUDIES[study])
         if study == "domain":
             assert math.isclose(a[("fluid", "Lx_L")] / a[("fluid", "nx")], b[("fluid", "Lx_L")] / b[("fluid", "nx")]), name
+
+
+HYDRO = os.path.join(os.path.dirname(FIGURES), "figures", "data", "hydro")
+
+
+def _hydro_records():
+    import glob
+    import json
+
+    return {os.path.basename(p)[:-5]: json.load(open(p)) for p in sorted(glob.glob(os.path.join(HYDRO, "*.json")))}
+
+
+def test_hydro_records_are_what_the_book_says():
+    """The towed-body and prescribed-wave runs of the Body chapter (dev/swimming/hydro_batch.sh):
+    each carries its provenance; the tow's Reynolds number and Blasius reference follow from its
+    configuration (to 1e-12); the drag is positive once the ramp is over (the fluid resists a
+    body towed through it at constant speed); and the prescribed-wave body followed the stated
+    kinematics (rms tracking error below 2 % of h), so its speeds are those of that wave."""
+    recs = _hydro_records()
+    if not recs:
+        pytest.skip(f"no records under {HYDRO}")
+    for name, r in recs.items():
+        c, s, p = r["config"], r["series"], r["provenance"]
+        assert p.get("git_commit") and p.get("wall_s", 0) > 0, name
+        assert math.isclose(c["h_cm"] * c["nx"], c["Lx_cm"], rel_tol=1e-12), name
+        if c["kind"] == "tow":
+            Re = c["U_cms"] * c["L_cm"] * c["rho"] / c["mu"]
+            assert math.isclose(c["Re"], Re, rel_tol=1e-12), name
+            assert math.isclose(c["blasius_drag"], 2 * 0.664 * c["rho"] * c["U_cms"] ** 2 * c["L_cm"] / math.sqrt(Re),
+                                rel_tol=1e-12), name
+            late = [d for t, d in zip(s["t0"], s["drag"]) if t >= 0.5]
+            assert late and min(late) > 0, (name, late)
+        else:
+            assert c["kind"] == "prescribed wave", name
+            assert s["tracking_rms_cm"] < 0.02 * c["h_cm"], (name, s["tracking_rms_cm"] / c["h_cm"])
+            xy = np.asarray(s["com_xy"])
+            assert xy.shape == (len(s["com_t"]), 2) and np.all(np.isfinite(xy)), name

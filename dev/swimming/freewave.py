@@ -57,18 +57,20 @@ def ff(t, Xh, V):
     P = P - P.mean(0)
     c = Xh.mean(0); Q = Xh - c
     ang = ROT * np.arctan2((P[:, 0] * Q[:, 1] - P[:, 1] * Q[:, 0]).sum(), (P * Q).sum())
+    last_ang[0] = ang
     R = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
     P = P @ R.T + c
     err.append(np.sqrt(((P - Xh) ** 2).sum(1).mean()))
     return Kt * (P - Xh)
 
+last_ang = [0.0]   # the body's rotation from its start (rad), from the targets' rigid fit
 ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff)
 print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu} kappa {kappa:.4g}", flush=True)
-t0 = time.time(); xs = []; ts = []; hd = []; err = []
+t0 = time.time(); xs = []; ts = []; hd = []; err = []; angs = []
 while ibi.t < T:
     ibi.step(dt)
     if ibi.nstep % 20 == 0:
-        xs.append(ibi.X.mean(0)); ts.append(ibi.t)
+        xs.append(ibi.X.mean(0)); ts.append(ibi.t); angs.append(last_ang[0])
         Q = ibi.X[:641]; hd.append(np.degrees(np.arctan2(-(Q[-1,1]-Q[0,1]), -(Q[-1,0]-Q[0,0]))))
 xs = np.array(xs); ts = np.array(ts)
 bins, speeds = [], []
@@ -99,4 +101,7 @@ hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_
                   "tracking_rms_cm": float(np.mean(err[len(err) // 2:])),
                   # the mean node position, every ~0.02 s (cm)
                   "com_t": ts[::max(1, int(round(0.02 / (20 * dt))))].tolist(),
-                  "com_xy": xs[::max(1, int(round(0.02 / (20 * dt))))].tolist()}, wall)
+                  "com_xy": xs[::max(1, int(round(0.02 / (20 * dt))))].tolist(),
+                  # the body's rotation from its start (rad; it faced -x): it swims head first along
+                  # (-cos, -sin) of this angle
+                  "rotation_rad": angs[::max(1, int(round(0.02 / (20 * dt))))]}, wall)
