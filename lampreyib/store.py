@@ -123,7 +123,10 @@ def provenance(config, wall_s, extra=None):
     commit, dirty = git_commit(paths=["lampreyib", "ext", "setup.py"])
     from . import __version__
 
-    p = {"lampreyib": __version__, "git_commit": commit, "git_dirty": dirty, "config_hash": config_hash(config),
+    # package: the directory the code was imported from, whose repository git_commit names (an
+    # editable install imports its own tree, not a clone's, unless the clone is on PYTHONPATH)
+    p = {"lampreyib": __version__, "package": str(Path(__file__).resolve().parent),
+         "git_commit": commit, "git_dirty": dirty, "config_hash": config_hash(config),
          "wall_s": float(wall_s), "machine": machine(),
          "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
     if extra:

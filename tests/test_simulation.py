@@ -73,6 +73,7 @@ def test_uninterrupted_run_writes_h5_with_provenance(tmp_path):
         p = json.loads(f.attrs["provenance"])
     assert X.shape == (100 // 3 + 1, 64, 2) and t[0] == 0 and np.allclose(np.diff(t), 3 * 2e-3)
     assert cfg == CFG and p["wall_s"] > 0 and p["machine"]["cpus"] >= 1 and p["steps"] == 100
+    assert p["package"] == os.path.dirname(os.path.realpath(store.__file__))   # where the code ran from
     assert not (tmp_path / "a" / store.CHUNK_DIR).exists()
 
 

@@ -7,6 +7,8 @@
 # and two copies can run side by side (delete a failed run's .log to run it again).
 # usage: PY=.venv/bin/python bash dev/swimming/hydro_batch.sh   (from the repository root)
 cd "$(dirname "$0")/../.." || exit 1
+# this tree's lampreyib, even where another tree is installed in editable mode
+export PYTHONPATH="$PWD${PYTHONPATH:+:$PYTHONPATH}"
 PY=${PY:-python}
 D=figures/data/hydro
 mkdir -p $D
