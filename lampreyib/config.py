@@ -33,6 +33,12 @@ class FluidConfig:
     #: used 'scipy'.
     fft: str = "fftw"
     head_x_L: float = 6.0        #: head position, body lengths from the left edge (swims towards −x)
+    #: κ of the advection scheme (lampreyib.fluid.FluidSolver): 1/3 third-order upwind-biased
+    #: (the default, every stored run), 1 centred (less dissipative at the grid scale, not
+    #: wiggle-free at high cell Reynolds numbers), −1 second-order upwind; −1 ≤ κ ≤ 1. Written
+    #: to a configuration only when set away from 1/3, so that the configurations (and their
+    #: hashes) of runs stored before this setting existed are unchanged.
+    kappa: float = field(default=1.0 / 3.0, metadata={"omit_default": True})
 
 
 @dataclass
@@ -95,7 +101,12 @@ class SwimmerConfig:
     output: OutputConfig = field(default_factory=OutputConfig)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        for sec in ("activation", "fluid", "numerics", "output"):
+            for f in dataclasses.fields(getattr(self, sec)):
+                if f.metadata.get("omit_default") and d[sec][f.name] == f.default:
+                    del d[sec][f.name]
+        return d
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1, ensure_ascii=False)
@@ -149,7 +160,7 @@ class SwimmerConfig:
             obj = getattr(self, sec)
             for f in dataclasses.fields(obj):
                 v = getattr(obj, f.name)
-                if f.name in ("kernel", "fft") or (f.name == "Fmax" and v is None):
+                if f.name in ("kernel", "fft", "kappa") or (f.name == "Fmax" and v is None):
                     continue
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h",
                                                                     "lateral_spacing_c"))
@@ -163,6 +174,9 @@ class SwimmerConfig:
             if not fftw_available():
                 raise LampreyError("configuration fluid.fft = 'fftw' needs pyFFTW (pip install pyfftw); "
                                    "or set fluid.fft to 'scipy'")
+        k = self.fluid.kappa
+        if isinstance(k, bool) or not isinstance(k, (int, float)) or not (-1.0 <= k <= 1.0):
+            raise LampreyError(f"configuration fluid.kappa = {k!r}; expected a number in [-1, 1] (1/3: the default)")
         if int(self.fluid.nx) != self.fluid.nx or self.fluid.nx < 16:
             raise LampreyError(f"configuration fluid.nx = {self.fluid.nx}; expected an integer ≥ 16")
         from .muscle import TABLE1

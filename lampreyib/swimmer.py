@@ -109,7 +109,7 @@ class Swimmer:
         self.spacing = SpacingRegulariser(b, c_sp) if c_sp > 0 else None
         if 0 < self.tau_v < self.dt:
             raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
-        fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu, fft=fc.fft)
+        fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu, kappa=fc.kappa, fft=fc.fft)
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
                                max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain)
         if check_dt:

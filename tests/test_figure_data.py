@@ -17,6 +17,7 @@ if FIGURES not in sys.path:
     sys.path.insert(0, FIGURES)
 
 import _common  # noqa: E402
+import _hydro  # noqa: E402
 import fig07_muscle_state as f7  # noqa: E402
 import fig09_peak_force as f9  # noqa: E402
 import fig10_cot_heatmap as f10  # noqa: E402
@@ -227,14 +228,7 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
             assert math.isclose(a[("fluid", "Lx_L")] / a[("fluid", "nx")], b[("fluid", "Lx_L")] / b[("fluid", "nx")]), name
 
 
-HYDRO = os.path.join(os.path.dirname(FIGURES), "figures", "data", "hydro")
-
-
-def _hydro_records():
-    import glob
-    import json
-
-    return {os.path.basename(p)[:-5]: json.load(open(p)) for p in sorted(glob.glob(os.path.join(HYDRO, "*.json")))}
+HYDRO = _hydro.DATA
 
 
 def test_hydro_records_are_what_the_book_says():
@@ -242,8 +236,9 @@ def test_hydro_records_are_what_the_book_says():
     each carries its provenance; the tow's Reynolds number and Blasius reference follow from its
     configuration (to 1e-12); the drag is positive once the ramp is over (the fluid resists a
     body towed through it at constant speed); and the prescribed-wave body followed the stated
-    kinematics (rms tracking error below 2 % of h), so its speeds are those of that wave."""
-    recs = _hydro_records()
+    kinematics (rms tracking error below 1 % of the tail amplitude), so its speeds are those of
+    that wave."""
+    recs = _hydro.load()
     if not recs:
         pytest.skip(f"no records under {HYDRO}")
     for name, r in recs.items():
@@ -259,6 +254,6 @@ def test_hydro_records_are_what_the_book_says():
             assert late and min(late) > 0, (name, late)
         else:
             assert c["kind"] == "prescribed wave", name
-            assert s["tracking_rms_cm"] < 0.02 * c["h_cm"], (name, s["tracking_rms_cm"] / c["h_cm"])
+            assert s["tracking_rms_cm"] < 0.01 * c["amp_L"] * c["L_cm"], (name, s["tracking_rms_cm"])
             xy = np.asarray(s["com_xy"])
             assert xy.shape == (len(s["com_t"]), 2) and np.all(np.isfinite(xy)), name

@@ -300,3 +300,33 @@ def test_grid_rows_are_even_and_fft_friendly():
         assert ny >= n and ny % 2 == 0 and smooth(ny), n
         assert not any(m % 2 == 0 and smooth(m) for m in range(n, ny)), n
     assert fft_rows(614.4) == 640 and fft_rows(204.8) == 216
+
+
+def test_advection_kappa_setting():
+    """fluid.kappa (the advection scheme's κ) reaches the fluid solver; at its default of 1/3 it is
+    left out of the written configuration, so the configuration hashes of runs stored before the
+    setting existed are unchanged (a configuration written before it reads back to the same dict);
+    out of [-1, 1] it is refused with a message naming it."""
+    import json
+    import os
+
+    cfg = small()
+    assert "kappa" not in cfg.to_dict()["fluid"] and Swimmer(cfg).ib.fluid.kappa == pytest.approx(1.0 / 3.0)
+    cfg.fluid.kappa = 1.0
+    d = cfg.to_dict()
+    assert d["fluid"]["kappa"] == 1.0
+    from lampreyib.config import SwimmerConfig
+
+    back = SwimmerConfig.from_dict(json.loads(json.dumps(d)))
+    assert back.fluid.kappa == 1.0 and Swimmer(back).ib.fluid.kappa == 1.0
+    for bad in (1.5, -2.0, True, "1/3"):
+        cfg.fluid.kappa = bad
+        with pytest.raises(LampreyError, match="fluid.kappa"):
+            cfg.validate()
+    # a configuration written before the setting existed (the L/137 sweep's) reads back to the same
+    # dict, so runs started from it can be resumed
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "dev", "swimming",
+                        "sweep_nx1024_cb.json")
+    old = json.load(open(path))
+    assert SwimmerConfig.load(path).to_dict() == old
+    assert store.config_hash(SwimmerConfig.load(path).to_dict()) == store.config_hash(old)

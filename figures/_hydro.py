@@ -1,0 +1,81 @@
+"""The towed-body and prescribed-wave records of figures/data/hydro (dev/swimming/hydro_batch.sh),
+read for the book's Body chapter. ``python figures/_hydro.py`` prints their tables."""
+import glob
+import json
+import os
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DATA = os.path.join(HERE, "data", "hydro")
+
+
+def load(root=DATA):
+    """{name: record} of every stored record."""
+    return {os.path.basename(p)[:-5]: json.load(open(p)) for p in sorted(glob.glob(os.path.join(root, "*.json")))}
+
+
+def drag(rec, t0=4.0, t1=6.0):
+    """A tow's mean drag (dyn/cm) over its half-second bins in [t0, t1)."""
+    s = rec["series"]
+    return float(np.mean([d for t, d in zip(s["t0"], s["drag"]) if t0 <= t < t1]))
+
+
+def speeds(rec):
+    """(t_mid, U in L/s) over each whole period of a prescribed-wave run: the mean node
+    position's displacement along the body's mean heading over the period (negative: tail
+    first)."""
+    s, c = rec["series"], rec["config"]
+    t, xy, rot = np.asarray(s["com_t"]), np.asarray(s["com_xy"]), np.unwrap(np.asarray(s["rotation_rad"]))
+    out = []
+    for a in np.arange(0.0, c["T_s"] - 1.0 + 1e-9, 1.0):
+        i, j = np.searchsorted(t, a), np.searchsorted(t, a + 1.0)
+        if j == t.size and t[-1] > a + 0.95:   # the last period ends at the run's last sample
+            j = t.size - 1
+        if j < t.size and i < j:
+            head = -np.array([np.cos(rot[i:j]).mean(), np.sin(rot[i:j]).mean()])
+            d = (xy[j] - xy[i]) @ (head / np.hypot(*head))
+            out.append((0.5 * (t[i] + t[j]), float(d / (t[j] - t[i]) / c["L_cm"])))
+    return np.array(out).reshape(-1, 2)
+
+
+def turn(rec):
+    """The body's largest rotation from its start, degrees."""
+    return float(np.degrees(np.abs(np.unwrap(np.asarray(rec["series"]["rotation_rad"]))).max()))
+
+
+def label(rec):
+    c = rec["config"]
+    extra = []
+    if abs(c["mu"] - 0.01) > 1e-12:
+        extra.append(f"μ = {c['mu']:g} P")
+    if abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9:
+        extra.append(f"κ = {c['kappa']:g} (centred)")
+    return f"h = L/{c['L_cm'] / c['h_cm']:.0f}" + (", " + ", ".join(extra) if extra else "")
+
+
+def _default(c):
+    return abs(c["mu"] - 0.01) < 1e-12 and abs(c.get("kappa", 1 / 3) - 1 / 3) < 1e-9
+
+
+def tows(recs):
+    return sorted([r for r in recs.values() if r["config"]["kind"] == "tow"],
+                  key=lambda r: (not _default(r["config"]), r["config"]["mu"], r["config"]["nx"]))
+
+
+def waves(recs):
+    return sorted([r for r in recs.values() if r["config"]["kind"] == "prescribed wave"],
+                  key=lambda r: (not _default(r["config"]), r["config"]["mu"], r["config"]["nx"]))
+
+
+if __name__ == "__main__":
+    recs = load()
+    for r in tows(recs):
+        c = r["config"]
+        print(f"tow   {label(r):28s} drag 4–6 s {drag(r):6.1f} dyn/cm = {drag(r) / c['blasius_drag']:.2f} × Blasius "
+              f"({c['blasius_drag']:.2f}, Re {c['Re']:.0f}); wall {r['provenance']['wall_s']:.0f} s")
+    for r in waves(recs):
+        sp = speeds(r)
+        print(f"wave  {label(r):28s} U per period " + " ".join(f"{u:+.3f}" for u in sp[:, 1])
+              + f" L/s; largest turn {turn(r):.0f}°; tracking {r['series']['tracking_rms_cm'] / r['config']['h_cm']:.4f} h; "
+              f"wall {r['provenance']['wall_s']:.0f} s")
