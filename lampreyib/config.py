@@ -34,8 +34,9 @@ class FluidConfig:
     fft: str = "fftw"
     head_x_L: float = 6.0        #: head position, body lengths from the left edge (swims towards −x)
     #: κ of the advection scheme (lampreyib.fluid.FluidSolver): 1/3 third-order upwind-biased
-    #: (the default, every stored run), 1 centred (less dissipative at the grid scale, not
-    #: wiggle-free at high cell Reynolds numbers), −1 second-order upwind; −1 ≤ κ ≤ 1. Written
+    #: (the default, every stored run), 1 centred (no damping of the grid scale: at the paper's
+    #: spacing it fills the swimmer's wake with grid-scale noise, see the book's Body chapter),
+    #: −1 second-order upwind; −1 ≤ κ ≤ 1. Written
     #: to a configuration only when set away from 1/3, so that the configurations (and their
     #: hashes) of runs stored before this setting existed are unchanged.
     kappa: float = field(default=1.0 / 3.0, metadata={"omit_default": True})

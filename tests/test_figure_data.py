@@ -180,6 +180,9 @@ SIDE_STUDIES = {
     "resolution": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "muscle_rate_smooth_h"), ("t_end",)},
     "spacing": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
                 ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft")},
+    # the spacing study's 10-s L/68 runs with centred advection
+    "kappa": {("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"), ("numerics", "muscle_rate_filter_s"),
+              ("t_end",), ("fluid", "fft"), ("fluid", "kappa")},
 }
 
 
@@ -198,7 +201,8 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
     """The book compares the domain and grid studies' runs with the study's run of the same
     code as 'the same but for the domain' ('the grid, time step and rate smoothing'; 'the grid,
     time step, spacing regulariser, link damping and rate filter', and for a second run the FFT
-    library, a round-off perturbation as between the study's two sets). Each
+    library, a round-off perturbation as between the study's two sets; the advection scheme's κ
+    for the centred-advection runs). Each
     stored run (and each failed run's configuration) must differ from the study's
     configuration in those entries only, and at the same grid spacing for the domain study; a
     finished run carries its provenance (git commit, wall time)."""
@@ -213,6 +217,8 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
     assert names
     for name in names:
         d = os.path.join(root, name)
+        if not os.path.isdir(d):   # e.g. kappa/wake.npz, measured from the runs
+            continue
         if os.path.exists(os.path.join(d, "run.h5")):
             r = Run(d)
             cfg = r.config
