@@ -50,7 +50,7 @@ from . import ib
 from .errors import LampreyError
 from .fluid import FluidSolver, Grid, spectral_solve_numpy
 
-__all__ = ["Grid", "FluidSolver", "IBIntegrator", "safe_dt", "stiffness_dt_limit", "BlowUp"]
+__all__ = ["Grid", "FluidSolver", "IBIntegrator", "safe_dt", "stiffness_dt_limit", "damped_dt_limit", "BlowUp"]
 
 
 class BlowUp(LampreyError):
@@ -352,6 +352,29 @@ def stiffness_dt_limit(grid, structure, X=None, rho=1.0, kind="peskin4", tol=1e-
     if lam <= 0.0:
         return np.inf, 0.0
     return 2.0 * np.sqrt(rho / lam), lam
+
+
+def damped_dt_limit(dt_c, beta):
+    """The stability limit of the scheme when every link also carries the explicit damping
+    tension β·K·dℓ/dt, with dℓ/dt taken from the predictor's node velocity J(X^n) u^n (as the
+    swimmer's ``numerics.link_damping_s`` does); dt_c: the limit without it
+    (:func:`stiffness_dt_limit`).
+
+    Per mode of J P S K with eigenvalue λ, a = Δt λ/ρ, the step maps (x, u) by
+    [[1 − aΔt/2, Δt(1 − aΔt/4 − aβ/2)], [−a, 1 − aΔt/2 − aβ]], of determinant 1 − aβ and trace
+    2 − aΔt − aβ; it is stable iff aβ < 2 and a(Δt + 2β) < 4, i.e. Δt² + 2βΔt < dt_c² for the
+    largest λ:
+
+        Δt < −β + sqrt(β² + dt_c²)   (= dt_c at β = 0; ≈ dt_c²/(2β) once β ≫ dt_c).
+
+    So damping meant to remove stiff modes lowers the limit, and more so on finer grids, where
+    dt_c is smaller."""
+    beta = float(beta)
+    if beta < 0:
+        raise LampreyError(f"link damping must be ≥ 0, got {beta!r}")
+    if beta == 0.0 or not np.isfinite(dt_c):
+        return float(dt_c)
+    return float(dt_c * dt_c / (beta + np.sqrt(beta * beta + dt_c * dt_c)))   # −β + √(β² + dt_c²), without cancellation
 
 
 def safe_dt(grid, structure, X=None, rho=1.0, kind="peskin4", safety=0.8, umax=None, cfl=0.5,

@@ -32,7 +32,7 @@ from .codes import parse_code
 from .config import SwimmerConfig
 from .errors import LampreyError
 from .fluid import FluidSolver, Grid
-from .ibsolver import IBIntegrator, stiffness_dt_limit
+from .ibsolver import IBIntegrator, damped_dt_limit, stiffness_dt_limit
 from .muscle import TABLE1
 
 
@@ -113,11 +113,14 @@ class Swimmer:
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
                                max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain)
         if check_dt:
-            self.dt_limit, _ = stiffness_dt_limit(self.grid, s, X, rho=fc.rho, kind=fc.kernel)
+            # the links' explicit damping (numerics.link_damping_s) lowers the limit: damped_dt_limit
+            dt_c, _ = stiffness_dt_limit(self.grid, s, X, rho=fc.rho, kind=fc.kernel)
+            self.dt_limit = damped_dt_limit(dt_c, self.beta)
             if self.dt >= self.dt_limit:
+                damp = (f" with the link damping {self.beta:g} s (without it {dt_c:.3g} s)" if self.beta > 0 else "")
                 raise LampreyError(
                     f"unstable configuration: dt = {self.dt:g} s is at or above the stiff-link stability limit "
-                    f"{self.dt_limit:.3g} s of this body on this grid (h = {h:.4g} cm); use dt ≤ "
+                    f"{self.dt_limit:.3g} s of this body on this grid (h = {h:.4g} cm){damp}; use dt ≤ "
                     f"{0.8 * self.dt_limit:.3g} s")
         else:
             self.dt_limit = None

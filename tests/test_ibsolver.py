@@ -160,3 +160,28 @@ def test_bad_arguments():
         it.step(-1.0)
     with pytest.raises(LampreyError):
         safe_dt(g, None)
+
+
+def test_damped_dt_limit_is_the_modes_stability_limit():
+    """damped_dt_limit(dt_c, β) against the scheme's per-mode step matrix with the explicit link
+    damping (force −K(x + β·v), v the predictor's velocity): for modes at the largest eigenvalue
+    λ = 4ρ/dt_c², the spectral radius is ≤ 1 just below the limit and > 1 just above it, for
+    damping from none to far beyond dt_c; β = 0 gives dt_c."""
+    from lampreyib.ibsolver import damped_dt_limit
+
+    rho = 1.0
+    for dt_c in (7.55e-5, 2.71e-5, 1e-3):
+        lam = 4 * rho / dt_c ** 2
+        assert damped_dt_limit(dt_c, 0.0) == dt_c
+        for beta in (1e-7, 2e-5, 1e-4, 1e-2):
+            lim = damped_dt_limit(dt_c, beta)
+            assert 0 < lim < dt_c
+
+            def radius(dt):
+                a = dt * lam / rho
+                M = np.array([[1 - a * dt / 2, dt * (1 - a * dt / 4 - a * beta / 2)],
+                              [-a, 1 - a * dt / 2 - a * beta]])
+                return np.abs(np.linalg.eigvals(M)).max()
+
+            assert radius(0.999 * lim) <= 1 + 1e-9, (dt_c, beta)
+            assert radius(1.001 * lim) > 1 + 1e-6, (dt_c, beta)

@@ -330,3 +330,18 @@ def test_advection_kappa_setting():
     old = json.load(open(path))
     assert SwimmerConfig.load(path).to_dict() == old
     assert store.config_hash(SwimmerConfig.load(path).to_dict()) == store.config_hash(old)
+
+
+def test_link_damping_lowers_the_checked_dt_limit():
+    """With the links' explicit damping the run's stability check uses the damped limit
+    (lampreyib.ibsolver.damped_dt_limit): a time step the undamped body allows is refused, with
+    a message naming the damping, once β is large enough to make it unstable."""
+    cfg = small()
+    sw = Swimmer(cfg)
+    dt_c = sw.dt_limit
+    assert cfg.numerics.dt < dt_c
+    # β with −β + sqrt(β² + dt_c²) = dt/2: unstable at this dt
+    dt = cfg.numerics.dt
+    cfg.numerics.link_damping_s = (dt_c ** 2 - (dt / 2) ** 2) / dt
+    with pytest.raises(LampreyError, match="unstable configuration.*link damping"):
+        Swimmer(cfg)
