@@ -378,16 +378,17 @@ def damped_dt_limit(dt_c, beta):
 
 
 def safe_dt(grid, structure, X=None, rho=1.0, kind="peskin4", safety=0.8, umax=None, cfl=0.5,
-            link_tension=None):
+            link_tension=None, link_damping=0.0):
     """A time step that should be stable: ``safety`` × the stiff-link limit
-    (:func:`stiffness_dt_limit`), and at most ``cfl · h / umax`` when a flow speed umax
-    (max|u| + max|v|) is given. Returns dt [s]."""
+    (:func:`stiffness_dt_limit`, lowered by :func:`damped_dt_limit` when the links carry the
+    explicit damping tension ``link_damping`` · K · dℓ/dt, β in s), and at most ``cfl · h / umax``
+    when a flow speed umax (max|u| + max|v|) is given. Returns dt [s]."""
     if not (0 < safety <= 1):
         raise LampreyError(f"safety must be in (0, 1], got {safety!r}")
     dt = np.inf
     if structure is not None:
         dtc, _ = stiffness_dt_limit(grid, structure, X, rho=rho, kind=kind, link_tension=link_tension)
-        dt = safety * dtc
+        dt = safety * damped_dt_limit(dtc, link_damping)
     if umax is not None and umax > 0:
         dt = min(dt, cfl * grid.h / umax)
     if not np.isfinite(dt):

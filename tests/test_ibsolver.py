@@ -185,3 +185,18 @@ def test_damped_dt_limit_is_the_modes_stability_limit():
 
             assert radius(0.999 * lim) <= 1 + 1e-9, (dt_c, beta)
             assert radius(1.001 * lim) > 1 + 1e-6, (dt_c, beta)
+
+
+def test_safe_dt_takes_the_link_damping():
+    """safe_dt with link_damping = β is safety × damped_dt_limit of the undamped limit."""
+    from lampreyib.ibsolver import damped_dt_limit
+
+    g = Grid(32, 32, 1.0 / 32)
+    th = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    X = np.c_[0.5 + 0.2 * np.cos(th), 0.5 + 0.2 * np.sin(th)]
+    st = Structure(X)
+    st.add_links(np.arange(40), (np.arange(40) + 1) % 40, 1e3, 0.9 * 2 * np.pi * 0.2 / 40)
+    dtc, _ = stiffness_dt_limit(g, st, X)
+    assert safe_dt(g, st, X, safety=0.5) == pytest.approx(0.5 * dtc, rel=1e-3)
+    assert safe_dt(g, st, X, safety=0.5, link_damping=dtc) == pytest.approx(0.5 * damped_dt_limit(dtc, dtc), rel=1e-3)
+    assert damped_dt_limit(dtc, dtc) == pytest.approx((np.sqrt(2) - 1) * dtc, rel=1e-12)
