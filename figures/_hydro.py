@@ -44,28 +44,33 @@ def turn(rec):
     return float(np.degrees(np.abs(np.unwrap(np.asarray(rec["series"]["rotation_rad"]))).max()))
 
 
+def changes(rec):
+    """What a run changes against the batch's defaults: a tuple of 'mu' (a viscosity other than
+    0.01 P) and 'kappa' (an advection scheme other than κ = 1/3), empty for a default run."""
+    c = rec["config"]
+    return tuple(k for k, off in (("mu", abs(c["mu"] - 0.01) > 1e-12),
+                                  ("kappa", abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9)) if off)
+
+
 def label(rec):
     c = rec["config"]
-    extra = []
-    if abs(c["mu"] - 0.01) > 1e-12:
-        extra.append(f"μ = {c['mu']:g} P")
-    if abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9:
-        extra.append(f"κ = {c['kappa']:g} (centred)")
+    words = {"mu": f"μ = {c['mu']:g} P", "kappa": f"κ = {c.get('kappa', 1 / 3):g} (centred)"}
+    extra = [words[k] for k in changes(rec)]
     return f"h = L/{c['L_cm'] / c['h_cm']:.0f}" + (", " + ", ".join(extra) if extra else "")
 
 
-def _default(c):
-    return abs(c["mu"] - 0.01) < 1e-12 and abs(c.get("kappa", 1 / 3) - 1 / 3) < 1e-9
+def _of_kind(recs, kind):
+    """The records of one kind, the default runs first, then by viscosity and grid."""
+    return sorted([r for r in recs.values() if r["config"]["kind"] == kind],
+                  key=lambda r: (bool(changes(r)), r["config"]["mu"], r["config"]["nx"]))
 
 
 def tows(recs):
-    return sorted([r for r in recs.values() if r["config"]["kind"] == "tow"],
-                  key=lambda r: (not _default(r["config"]), r["config"]["mu"], r["config"]["nx"]))
+    return _of_kind(recs, "tow")
 
 
 def waves(recs):
-    return sorted([r for r in recs.values() if r["config"]["kind"] == "prescribed wave"],
-                  key=lambda r: (not _default(r["config"]), r["config"]["mu"], r["config"]["nx"]))
+    return _of_kind(recs, "prescribed wave")
 
 
 if __name__ == "__main__":
