@@ -180,6 +180,9 @@ SIDE_STUDIES = {
     "resolution": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "muscle_rate_smooth_h"), ("t_end",)},
     "spacing": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
                 ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft")},
+    # the 24 codes on L/137 with both regularisations (dev/swimming/sweep_nx1024_cb.json), as far as run
+    "sweep137": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
+                 ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft")},
     # the spacing study's 10-s L/68 runs with centred advection
     "kappa": {("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"), ("numerics", "muscle_rate_filter_s"),
               ("t_end",), ("fluid", "fft"), ("fluid", "kappa")},
