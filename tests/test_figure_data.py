@@ -18,6 +18,7 @@ if FIGURES not in sys.path:
 
 import _common  # noqa: E402
 import _hydro  # noqa: E402
+import _sweep137  # noqa: E402
 import fig07_muscle_state as f7  # noqa: E402
 import fig09_peak_force as f9  # noqa: E402
 import fig10_cot_heatmap as f10  # noqa: E402
@@ -235,6 +236,26 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
         assert changed <= SIDE_STUDIES[study], (name, changed - SIDE_STUDIES[study])
         if study == "domain":
             assert math.isclose(a[("fluid", "Lx_L")] / a[("fluid", "nx")], b[("fluid", "Lx_L")] / b[("fluid", "nx")]), name
+
+
+def test_finer_grid_runs_share_the_sweep_configuration():
+    """The Results chapter reads the codes on L/137 (figures/_sweep137.py) as one configuration,
+    dev/swimming/sweep_nx1024_cb.json, with only the code changed: every run it reads, VLWσ's two
+    runs of the spacing study included, must have exactly that configuration, and each must be
+    the code it is filed under."""
+    from lampreyib.store import Run
+
+    rs = _sweep137.runs()
+    if not rs:
+        pytest.skip(f"no finished runs under {_sweep137.ROOT}")
+    ref = _flat(_sweep137.sweep_config())
+    for d in list(rs.values()) + [p for p in _sweep137.VLWS_RUNS if os.path.exists(os.path.join(p, "run.h5"))]:
+        cfg = Run(d).config
+        a = _flat(cfg)
+        changed = {k for k in set(a) | set(ref) if a.get(k) != ref.get(k)}
+        assert changed <= {("code",)}, (d, changed)
+    for c, d in rs.items():
+        assert parse_code(Run(d).config["code"]).name == c, d
 
 
 HYDRO = _hydro.DATA

@@ -1,0 +1,111 @@
+"""The study's codes on the finer grid (h = L/137), read for the book's Results chapter.
+
+The runs: ``lampreyib sweep --profile paper --config dev/swimming/sweep_nx1024_cb.json`` (1024 × 432
+cells, Δt = 4e-5 s, the lateral-spacing regulariser c = 1 and the link damping β = 2e-5 s of the
+Body chapter, 10 s), stored compact in figures/data/sweep137/CODE. ``VLWσ`` was run with exactly
+this configuration before the sweep began (the spacing study's two 10-s runs on L/137): its
+second run, from the same kernels as the sweep's (``figures/data/spacing/VLWs_nx1024_c1_beta2e-05_10s_r2``),
+stands for it here, and its first run is a replicate. ``python figures/_sweep137.py`` prints the
+table beside the same codes on the study's grid (both sets).
+"""
+import json
+import os
+import sys
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+if os.path.dirname(HERE) not in sys.path:
+    sys.path.insert(0, os.path.dirname(HERE))
+
+DATA = os.path.join(HERE, "data")
+ROOT = os.path.join(DATA, "sweep137")
+CONFIG = os.path.join(os.path.dirname(HERE), "dev", "swimming", "sweep_nx1024_cb.json")
+#: VLWσ's runs with the sweep's configuration, made before the sweep (the first stands for the code)
+VLWS_RUNS = [os.path.join(DATA, "spacing", "VLWs_nx1024_c1_beta2e-05_10s_r2"),
+             os.path.join(DATA, "spacing", "VLWs_nx1024_c1_beta2e-05_10s")]
+METRICS = ("U_Ls", "A_L", "St", "CoT", "CP")
+
+
+def runs(root=ROOT):
+    """{code: run folder} of every finished run of the finer-grid set, VLWσ's included."""
+    from lampreyib.reproduction import available, run_path
+
+    out = {c: run_path(c, root) for c in available(root)}
+    if "VLWσ" not in out and os.path.exists(os.path.join(VLWS_RUNS[0], "run.h5")):
+        out["VLWσ"] = VLWS_RUNS[0]
+    from lampreyib.codes import ALL
+
+    return {c: out[c] for c in ALL if c in out}
+
+
+def analyze(root=ROOT):
+    """({code: lampreyib.analysis.analyze() dict}, {code: run folder}) for the finer-grid set."""
+    from lampreyib.analysis import analyze as _an
+
+    rs = runs(root)
+    return {c: _an(d) for c, d in rs.items()}, rs
+
+
+def sweep_config():
+    """The sweep's configuration file (dict)."""
+    return json.load(open(CONFIG))
+
+
+def ratio(res, a, b, metric):
+    """res[a][metric] / res[b][metric], or None where either is missing."""
+    if a in res and b in res:
+        return float(res[a][metric] / res[b][metric])
+    return None
+
+
+def make_figure(res137, sets68, names68=("L/68, first set", "L/68, second set"), replicate137=None):
+    """U and CoT per code: the finer grid against the study's grid (one or two sets).
+    ``replicate137``: {code: analyze() dict} of further finer-grid runs (VLWσ's first run)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
+
+    codes = list(res137)
+    x = np.arange(len(codes))
+    fig, axs = plt.subplots(1, 2, figsize=(9.5, 4.2), constrained_layout=True)
+    for ax, (m, lab, log) in zip(axs, (("U_Ls", "U (L/s), 6–10 s", False), ("CoT", "CoT (mJ cm⁻¹ g⁻¹)", True))):
+        for k, (res, nm, mk) in enumerate(zip(sets68, names68, ("o", "s"))):
+            y = [res[c][m] if c in res else np.nan for c in codes]
+            ax.plot(x - 0.3 + 0.15 * k, y, mk, mfc="none", color="0.4", ms=6, label=nm)
+        ax.plot(x + 0.15, [res137[c][m] for c in codes], "D", color="C0", ms=6, label="L/137")
+        if replicate137:
+            y = [replicate137[c][m] if c in replicate137 else np.nan for c in codes]
+            ax.plot(x + 0.3, y, "D", mfc="none", color="C0", ms=6, label="L/137, another run")
+        if m == "U_Ls":
+            ax.axhline(0.5, color="C3", lw=0.8, ls="--", label="the paper: ≈ 0.5 L/s (S, σ springs)")
+            ax.set_ylim(0, max(0.6, 1.1 * np.nanmax(ax.get_ylim())))
+        if log:
+            ax.set_yscale("log")
+            lo, hi = ax.get_ylim()
+            ax.yaxis.set_major_locator(FixedLocator([v for v in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100) if lo <= v <= hi]))
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.set_xticks(x, codes)
+        ax.set_xlim(-0.6, len(codes) - 0.4)
+        ax.set_ylabel(lab)
+        ax.grid(axis="y", lw=0.3)
+    h, lab = axs[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="outside lower center", ncols=len(lab), fontsize=7, frameon=False)
+    fig.suptitle("The same codes on the study's grid (h = L/68) and on the finer grid (h = L/137)", fontsize=10)
+    return fig
+
+
+def main():
+    from lampreyib.reproduction import analyze_all
+
+    res137, rs = analyze()
+    sets = [analyze_all(os.path.join(DATA, d), codes=list(res137))[0] for d in ("paper", "paperB")]
+    print(f"{len(res137)} codes on L/137: {', '.join(res137)}")
+    print(f"{'code':6s} " + " ".join(f"{m + ' 68a':>10s} {m + ' 68b':>10s} {m + ' 137':>10s}" for m in METRICS))
+    for c, r in res137.items():
+        print(f"{c:6s} " + " ".join(f"{sets[0].get(c, {}).get(m, np.nan):10.4g} {sets[1].get(c, {}).get(m, np.nan):10.4g} "
+                                    f"{r[m]:10.4g}" for m in METRICS) + f"   {os.path.relpath(rs[c], HERE)}")
+
+
+if __name__ == "__main__":
+    main()
