@@ -66,12 +66,11 @@ def ff(t, Xh, V):
 last_ang = [0.0]   # the body's rotation from its start (rad), from the targets' rigid fit
 ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff)
 print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu} kappa {kappa:.4g}", flush=True)
-t0 = time.time(); xs = []; ts = []; hd = []; err = []; angs = []
+t0 = time.time(); xs = []; ts = []; err = []; angs = []
 while ibi.t < T:
     ibi.step(dt)
     if ibi.nstep % 20 == 0:
         xs.append(ibi.X.mean(0)); ts.append(ibi.t); angs.append(last_ang[0])
-        Q = ibi.X[:641]; hd.append(np.degrees(np.arctan2(-(Q[-1,1]-Q[0,1]), -(Q[-1,0]-Q[0,0]))))
 xs = np.array(xs); ts = np.array(ts)
 bins, speeds = [], []
 for q in np.arange(0, T, 0.5):
@@ -79,7 +78,7 @@ for q in np.arange(0, T, 0.5):
     if sel.sum() > 2:
         U = -np.polyfit(ts[sel], xs[sel, 0], 1)[0]; V = np.polyfit(ts[sel], xs[sel, 1], 1)[0]
         bins.append(float(q)); speeds.append(float(np.hypot(U, V) / L))
-        print(f"t {q:.1f}-{q+0.5:.1f}: Ux {U:7.3f} Uy {V:7.3f} cm/s  |U| {np.hypot(U,V)/L:6.3f} L/s  heading {np.mean(np.array(hd)[sel]):7.1f} deg", flush=True)
+        print(f"t {q:.1f}-{q+0.5:.1f}: Ux {U:7.3f} Uy {V:7.3f} cm/s  |U| {np.hypot(U,V)/L:6.3f} L/s  rotation {np.degrees(np.mean(np.array(angs)[sel])):7.1f} deg", flush=True)
 print(f"rms tracking error {np.mean(err[len(err)//2:]):.3g} cm (h = {h:.3g})")
 import os
 if os.environ.get("SNAP"):
