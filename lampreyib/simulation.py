@@ -125,7 +125,12 @@ class Runner:
     """Drive ``model`` to ``t_end`` writing into ``out_dir`` (see the module docstring)."""
 
     def __init__(self, model, config, out_dir, t_end, checkpoint_every, resume=False, progress=True,
-                 stop_after_steps=None):
+                 stop_after_steps=None, report=None, report_every_s=60.0):
+        """progress: a tqdm bar of the simulated time on stderr. report: a callable given one line
+        of text when the run starts or resumes, at the first checkpoint at least
+        ``report_every_s`` seconds of wall time after the previous line, and when it ends
+        (simulated time, steps/s, the wall time left): for runs whose output is a log, e.g. the
+        cases of a sweep, where bars of several processes would mix."""
         self.model = model
         self.config = config
         self.t_end = float(t_end)
@@ -141,6 +146,8 @@ class Runner:
         self.buffers = {g: {} for g in self.outputs}
         self.next_chunk = 0
         self.wall_before = 0.0
+        self.report = report
+        self.report_every_s = float(report_every_s)
 
     # -- buffers ---------------------------------------------------------------------
     def _sample(self):
@@ -202,13 +209,22 @@ class Runner:
         bar = self._bar()
         t0 = time.perf_counter()
         steps_this_session = 0
+        if self.report is not None:
+            self.report(f"{'resumed at' if self.resume else 'started,'} t = {m.t:.3f} of {self.t_end:g} s "
+                        f"({self.n_total} steps of {m.dt:g} s) in {self.out}")
+        last_report = t0
         try:
             while m.nstep < self.n_total:
                 m.step()
                 steps_this_session += 1
                 self._sample()
                 if m.nstep % self.checkpoint_every == 0 or m.nstep == self.n_total:
-                    self._checkpoint(time.perf_counter() - t0)
+                    now = time.perf_counter()
+                    self._checkpoint(now - t0)
+                    if self.report is not None and now - last_report >= self.report_every_s \
+                            and m.nstep < self.n_total:
+                        last_report = now
+                        self.report(self._report_line(steps_this_session, now - t0))
                 if bar is not None:
                     bar.update(m.dt)
                     if steps_this_session % 50 == 0:
@@ -219,7 +235,19 @@ class Runner:
             if bar is not None:
                 bar.close()
         wall = self.wall_before + time.perf_counter() - t0
-        return self._finish(wall)
+        prov = self._finish(wall)
+        if self.report is not None:
+            self.report(f"finished, t = {m.t:.3f} s, {wall:.0f} s of wall time in all")
+        return prov
+
+    def _report_line(self, steps, elapsed):
+        """'t = … of … s simulated (…%), … steps/s, about … left' for :attr:`report`."""
+        m = self.model
+        rate = steps / max(elapsed, 1e-9)
+        left = (self.n_total - m.nstep) / max(rate, 1e-9)
+        left_txt = f"{left / 3600:.1f} h" if left >= 5400 else (f"{left / 60:.0f} min" if left >= 90 else f"{left:.0f} s")
+        return (f"t = {m.t:.3f} of {self.t_end:g} s simulated ({100 * m.nstep / self.n_total:.0f}%), "
+                f"{rate:.0f} steps/s, about {left_txt} left")
 
     def _bar(self):
         if not self.progress:

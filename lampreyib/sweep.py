@@ -5,7 +5,9 @@ is skipped, an interrupted one (config.json but no run.h5) resumes from its chec
 new one starts. Cases run on local worker processes by default, or on a Dask distributed
 cluster given ``--scheduler ADDRESS`` (for SLURM or PBS, start the cluster with dask-jobqueue
 and pass its scheduler address). Progress is shown per case (a line each time a case starts,
-checkpoints or ends) and overall (a bar over the cases).
+checkpoints, at most about once a minute, or ends, with its simulated time, steps/s and the
+time left) and overall (a bar over the cases). The case lines come from the worker processes'
+stderr (on a Dask cluster, the workers' logs).
 """
 from __future__ import annotations
 
@@ -32,9 +34,12 @@ def case_state(out_root, code):
     return "new"
 
 
-def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, config=None, progress=False):
+def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, config=None, progress=False,
+             report=False, report_every_s=60.0):
     """Run, resume or skip one case; returns a summary dict. Runs in a worker process (or on a
-    Dask worker): everything it needs is in its arguments."""
+    Dask worker): everything it needs is in its arguments. progress: a tqdm bar (one case at a
+    time only); report: a line on the worker's stderr when the case starts, about every
+    ``report_every_s`` s of wall time at a checkpoint, and when it ends."""
     from .config import SwimmerConfig, profile
     from .simulation import Runner
     from .swimmer import Swimmer
@@ -52,7 +57,13 @@ def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, conf
     try:
         sw = Swimmer(cfg)
         steps_ck = max(1, int(round(cfg.output.checkpoint_s / sw.dt)))
-        r = Runner(sw, cfg.to_dict(), d, cfg.t_end, steps_ck, resume=(state == "interrupted"), progress=progress)
+        name = parse_code(code).path_name
+
+        def line(text):
+            print(f"  {name}: {text}", file=sys.stderr, flush=True)
+
+        r = Runner(sw, cfg.to_dict(), d, cfg.t_end, steps_ck, resume=(state == "interrupted"), progress=progress,
+                   report=line if report else None, report_every_s=report_every_s)
         prov = r.run()
     except LampreyError as exc:   # e.g. a blow-up: this case failed, the others go on
         return {"code": code, "status": f"failed: {exc}", "dir": str(d), "wall_s": time.perf_counter() - t0}
@@ -61,8 +72,10 @@ def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, conf
 
 
 def sweep(codes=None, profile_name="quick", out_root="runs/sweep", workers=None, scheduler=None, t_end=None,
-          config=None, progress=True, log=sys.stderr):
-    """Run every case of ``codes`` (default all 24); returns the list of case summaries."""
+          config=None, progress=True, log=sys.stderr, report_every_s=60.0):
+    """Run every case of ``codes`` (default all 24); returns the list of case summaries. With
+    ``progress``, a bar over the cases on ``log`` and, from each case, a line on its worker's
+    stderr when it starts, about every ``report_every_s`` s of wall time, and when it ends."""
     codes = [parse_code(c).name for c in (codes or ALL)]
     if len(set(codes)) != len(codes):
         raise LampreyError("a code is listed twice")
@@ -89,7 +102,8 @@ def sweep(codes=None, profile_name="quick", out_root="runs/sweep", workers=None,
             bar.set_postfix_str(f"last: {res['code']} {res['status']}")
         print(f"  {res['code']}: {res['status']} ({res['wall_s']:.1f} s)", file=log, flush=True)
 
-    args = dict(profile_name=profile_name, out_root=str(out_root), t_end=t_end, config=config)
+    args = dict(profile_name=profile_name, out_root=str(out_root), t_end=t_end, config=config, report=progress,
+                report_every_s=report_every_s)
     try:
         if scheduler:
             from distributed import Client, as_completed

@@ -68,3 +68,23 @@ def test_failed_case_is_reported_and_does_not_stop_the_sweep(tmp_path):
     assert [r["code"] for r in res] == ["000S", "V000"]
     assert all(r["status"].startswith("failed: unstable configuration") for r in res)
     assert "2 of 2 cases failed" in log.getvalue()
+
+
+def test_cases_report_their_progress(tmp_path, capfd):
+    """With progress on, every case reports from its worker process when it starts, at its
+    checkpoints (here at each one: report_every_s = 0) with the simulated time, the rate and
+    the time left, and when it ends; a resumed case says where it resumed."""
+    cfg = profile("quick", "000S")
+    cfg.t_end = T
+    cfg.output.checkpoint_s = 0.02
+    out = tmp_path / "p"
+    Runner(Swimmer(cfg), cfg.to_dict(), out / "000S", T, 80, progress=False, stop_after_steps=110).run()
+    res = sw.sweep(["000S", "VLWs"], "quick", out, workers=2, t_end=T, config=cfg.to_dict(), progress=True,
+                   log=io.StringIO(), report_every_s=0.0)
+    assert all(r["status"].endswith("finished") for r in res)
+    err = capfd.readouterr().err
+    for name in ("000S", "VLWs"):
+        lines = [ln.strip() for ln in err.splitlines() if ln.strip().startswith(name + ":")]
+        assert lines[0].startswith(f"{name}: {'resumed at' if name == '000S' else 'started,'} t = "), lines
+        assert any(f"of {T:g} s simulated" in ln and "steps/s" in ln and "left" in ln for ln in lines[1:-1]), lines
+        assert lines[-1].startswith(f"{name}: finished, t = {T:.3f} s"), lines
