@@ -34,6 +34,41 @@ def case_state(out_root, code):
     return "new"
 
 
+def case_status(out_root, code):
+    """One case's progress without running it: {code, state, dir, t, t_end, wall_s}. t is the
+    simulated time reached (of a finished run, or of an interrupted one's last checkpoint;
+    None for a new case), wall_s the wall time spent on it so far."""
+    import json
+
+    import numpy as np
+
+    from . import store
+
+    code = parse_code(code).name
+    d = case_dir(out_root, code)
+    st = case_state(out_root, code)
+    out = {"code": code, "state": st, "dir": str(d), "t": None, "t_end": None, "wall_s": None}
+    if st == "done":
+        r = store.Run(d)
+        out.update(t=float(r.provenance.get("sim_time_s", np.nan)), t_end=float(r.config.get("t_end", np.nan)),
+                   wall_s=float(r.provenance.get("wall_s", np.nan)))
+    elif st == "interrupted":
+        try:
+            cfg = json.loads((d / store.CONFIG_FILE).read_text())
+            out["t_end"] = float(cfg["t_end"])
+            with np.load(d / store.CHECKPOINT_FILE, allow_pickle=False) as z:   # reads only these two entries
+                out["t"] = float(z["runner__nstep"]) * float(cfg["numerics"]["dt"])
+                out["wall_s"] = float(z["runner__wall_s"])
+        except (OSError, KeyError, ValueError) as exc:   # no checkpoint yet, or an unreadable one
+            out["state"] = f"interrupted (no readable checkpoint: {type(exc).__name__})"
+    return out
+
+
+def status(codes=None, out_root="runs/sweep"):
+    """case_status of every case of ``codes`` (default all 24)."""
+    return [case_status(out_root, c) for c in (codes or ALL)]
+
+
 def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, config=None, progress=False,
              report=False, report_every_s=60.0):
     """Run, resume or skip one case; returns a summary dict. Runs in a worker process (or on a
@@ -141,11 +176,23 @@ def add_arguments(p):
     p.add_argument("--config", default=None, help="configuration JSON (its code is replaced per case)")
     p.add_argument("--t-end", type=float, default=None, help="simulated time per case, s")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--status", action="store_true",
+                   help="run nothing: list each case's state, simulated time reached and wall time so far")
 
 
 def main(args):
     import json
 
+    if args.status:
+        rows = status(args.codes, args.out or f"runs/{args.profile}")
+        for r in rows:
+            pr = (f"t = {r['t']:.2f} of {r['t_end']:g} s" if r["t"] is not None and r["t_end"] else "")
+            wall = f", {r['wall_s'] / 60:.1f} min of wall time" if r["wall_s"] is not None else ""
+            state = "unfinished" if r["state"] == "interrupted" else r["state"]   # running now, or stopped
+            print(f"{parse_code(r['code']).path_name:5s} {state:12s} {pr}{wall}")
+        done = sum(r["state"] == "done" for r in rows)
+        print(f"{done} of {len(rows)} done; {args.out or f'runs/{args.profile}'}")
+        return 0
     config = None
     if args.config:
         from .config import SwimmerConfig

@@ -88,3 +88,29 @@ def test_cases_report_their_progress(tmp_path, capfd):
         assert lines[0].startswith(f"{name}: {'resumed at' if name == '000S' else 'started,'} t = "), lines
         assert any(f"of {T:g} s simulated" in ln and "steps/s" in ln and "left" in ln for ln in lines[1:-1]), lines
         assert lines[-1].startswith(f"{name}: finished, t = {T:.3f} s"), lines
+
+
+def test_status_reads_progress_without_running(tmp_path, capsys):
+    """`lampreyib sweep --status`: a finished case reports its simulated time, an interrupted one
+    the time of its last checkpoint (here 80 steps, the run having been stopped after 110), a new
+    one nothing; nothing is run or written."""
+    from types import SimpleNamespace
+
+    cfg = profile("quick", "000S")
+    cfg.t_end = T
+    out = tmp_path / "st"
+    Runner(Swimmer(cfg), cfg.to_dict(), out / "000S", T, 80, progress=False, stop_after_steps=110).run()
+    cfg0 = profile("quick", "0000")
+    cfg0.t_end = T
+    Runner(Swimmer(cfg0), cfg0.to_dict(), out / "0000", T, 80, progress=False).run()
+    before = sorted(p.name for p in out.rglob("*"))
+    rows = {r["code"]: r for r in sw.status(["000S", "0000", "VLWs"], out)}
+    dt = cfg.numerics.dt
+    assert rows["000S"]["state"] == "interrupted" and rows["000S"]["t"] == pytest.approx(80 * dt, rel=1e-12)
+    assert rows["0000"]["state"] == "done" and rows["0000"]["t"] == pytest.approx(T, rel=1e-9)
+    assert rows["VLWσ"]["state"] == "new" and rows["VLWσ"]["t"] is None
+    args = SimpleNamespace(status=True, codes=["000S", "0000", "VLWs"], out=str(out), profile="quick")
+    assert sw.main(args) == 0
+    text = capsys.readouterr().out
+    assert f"000S  unfinished   t = {80 * dt:.2f} of {T:g} s" in text and "1 of 3 done" in text
+    assert sorted(p.name for p in out.rglob("*")) == before
