@@ -183,15 +183,16 @@ def add_arguments(p):
 def main(args):
     import json
 
+    out = args.out or f"runs/{args.profile}"
     if args.status:
-        rows = status(args.codes, args.out or f"runs/{args.profile}")
+        rows = status(args.codes, out)
         for r in rows:
             pr = (f"t = {r['t']:.2f} of {r['t_end']:g} s" if r["t"] is not None and r["t_end"] else "")
             wall = f", {r['wall_s'] / 60:.1f} min of wall time" if r["wall_s"] is not None else ""
             state = "unfinished" if r["state"] == "interrupted" else r["state"]   # running now, or stopped
             print(f"{parse_code(r['code']).path_name:5s} {state:12s} {pr}{wall}")
         done = sum(r["state"] == "done" for r in rows)
-        print(f"{done} of {len(rows)} done; {args.out or f'runs/{args.profile}'}")
+        print(f"{done} of {len(rows)} done; {out}")
         return 0
     config = None
     if args.config:
@@ -200,7 +201,7 @@ def main(args):
         config = SwimmerConfig.load(args.config).to_dict()
     if args.workers is not None and args.workers < 1:
         raise LampreyError(f"--workers must be at least 1, got {args.workers}")
-    res = sweep(args.codes, args.profile, args.out or f"runs/{args.profile}", args.workers, args.scheduler,
+    res = sweep(args.codes, args.profile, out, args.workers, args.scheduler,
                 args.t_end, config, progress=not args.no_progress)
     print(json.dumps(res, indent=1, ensure_ascii=False))
     return 1 if any(r["status"].startswith("failed") for r in res) else 0
