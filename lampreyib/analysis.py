@@ -49,7 +49,10 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
     com_n = np.column_stack([np.interp(tn, te, energy["com"][:, 0]), np.interp(tn, te, energy["com"][:, 1])])
     nu = cfg["fluid"]["mu"] / cfg["fluid"]["rho"]
     v_act = cfg["activation"]["v_act_Ls"] * L
-    k = kin.summary(tn, Xm, L, t0, t1, frequency=f, nu=nu, v_act=v_act, com=com_n, tail=Xm[:, -1])
+    # the body wave from the centreline between the two sides where the run stores them (see
+    # kinematics.centreline: the spine's own nodes crumple below the grid scale on fine grids)
+    k = kin.summary(tn, Xm, L, t0, t1, frequency=f, nu=nu, v_act=v_act, com=com_n, tail=Xm[:, -1],
+                    wave_line=kin.centreline(nodes["X"], static))
     # energetics from the cumulative work per segment (exact, integrated every step)
     i0, i1 = int(np.argmin(np.abs(te - t0))), int(np.argmin(np.abs(te - t1)))
     # the stretches of body over which the windowed split pools the work (used only by runs

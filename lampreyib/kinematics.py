@@ -147,47 +147,146 @@ def curvature_peaks(kappa, s, smin, smax, min_rel=0.2):
     return np.array(pos), np.sign(k[idx])
 
 
-def body_wave(t, Xm, length, t0, t1, smin=0.15, smax=0.95, n=641, smooth_L=0.1, lag_s=0.1):
+def peak_tracks(t, peaks, reach):
+    """Link each frame's curvature extrema into tracks: (sign, times, positions) per track.
+
+    ``peaks`` holds one (positions, signs) pair per frame (see :func:`curvature_peaks`). From
+    frame to frame, each open track takes the nearest unused extremum of its sign within
+    ``reach`` (a length) of its last position, nearest pairs first; a track that finds none
+    ends, and an extremum that no track takes starts a new one. Extrema of the same sign lie
+    about a wavelength apart, so a reach well below that is unambiguous as long as an extremum
+    moves less than ``reach`` between frames."""
+    done, open_ = [], []
+    for f, (pos, sg) in enumerate(peaks):
+        pos, sg = np.asarray(pos, float), np.asarray(sg)
+        pairs = sorted((abs(pos[j] - tr[2][-1]), i, j) for i, tr in enumerate(open_)
+                       for j in range(pos.size) if sg[j] == tr[0] and abs(pos[j] - tr[2][-1]) <= reach)
+        took, used = {}, set()
+        for _, i, j in pairs:
+            if i not in took and j not in used:
+                took[i] = j
+                used.add(j)
+        nxt = []
+        for i, tr in enumerate(open_):
+            if i in took:
+                tr[1].append(float(t[f]))
+                tr[2].append(float(pos[took[i]]))
+                nxt.append(tr)
+            else:
+                done.append(tr)
+        nxt += [[sg[j], [float(t[f])], [float(pos[j])]] for j in range(pos.size) if j not in used]
+        open_ = nxt
+    return [(g, np.array(ts), np.array(ss)) for g, ts, ss in done + open_]
+
+
+def body_wave(t, Xm, length, t0, t1, smin=0.15, smax=0.95, n=641, smooth_L=0.1, method="tracks",
+              min_span=0.3, reach_L=0.15, lag_s=0.1, min_rel=0.05, details=False):
     """Wavelength (length units) and wave speed (length/s) of the body's curvature wave.
 
     The midline is resampled at ``n`` points and its tangent angle smoothed over ``smooth_L``·L
     (see :func:`curvature`). Each frame's curvature extrema between smin·L and smax·L are
-    located; the wavelength is
-    twice the median distance between neighbouring extrema of opposite sign; the wave speed is
-    the median rate at which each extremum moves tailward, found by matching it to the nearest
-    extremum of the same sign ``lag_s`` seconds earlier (a lag of several frames keeps the
-    sub-grid position error of each extremum small against its displacement).
+    located; the wavelength is twice the median distance between neighbouring extrema of
+    opposite sign.
+
+    The wave speed (``method="tracks"``, the default) follows each extremum along the body
+    (:func:`peak_tracks`, with a reach of ``reach_L``·L between frames), fits a straight line
+    s(t) by least squares to every track that travels at least ``min_span``·L, and averages
+    the tracks' slopes weighted by their durations: the speed at which a crest runs down the
+    body, from its whole passage. It does not depend on a time scale of its own nor on the frame
+    rate; how far its settings move it on the stored runs is measured in the book's *Energetics
+    and kinematics* chapter (``figures/_wave.py``). Flat-topped crests that show as two extrema
+    of one sign are followed by the stronger one. ``min_rel``: extrema weaker than this fraction
+    of the frame's largest |κ| between smin·L and smax·L are ignored (the tail's curvature sets
+    that largest value, so a large fraction drops the young crests near the head). ``method="lag"`` is the estimator of lampreyib's
+    first releases, kept for comparison: the median of each extremum's displacement from the
+    nearest extremum of the same sign ``lag_s`` seconds earlier; on a swimmer, whose crests do
+    not travel at one speed, it depends on ``lag_s``.
+
+    With ``details=True`` the tracks used (sign, times, positions) and their slopes are returned
+    as a third item (method "tracks" only).
     """
     t, Xm = _check(t, Xm)
+    if method not in ("tracks", "lag"):
+        raise LampreyError(f"method must be 'tracks' or 'lag', got {method!r}")
     sel = window(t, t0, t1)
     tt, X = t[sel], Xm[sel]
     kappa, s = curvature(X, n=n, window=smooth_L * length)
     halfs, speeds = [], []
-    peaks = [curvature_peaks(kappa[f], s[f], smin * length, smax * length) for f in range(tt.size)]
-    lag = max(1, int(round(lag_s / float(np.median(np.diff(tt))))))
-    for f, (pos, sg) in enumerate(peaks):
+    peaks = [curvature_peaks(kappa[f], s[f], smin * length, smax * length, min_rel=min_rel) for f in range(tt.size)]
+    for pos, sg in peaks:
         for a in range(pos.size - 1):
             if sg[a] != sg[a + 1]:
                 halfs.append(pos[a + 1] - pos[a])
-        if f >= lag:
-            ppos, psg = peaks[f - lag]
-            dtf = tt[f] - tt[f - lag]
-            for p_, g_ in zip(pos, sg):
-                cand = ppos[(psg == g_) & (ppos <= p_ + 1e-12)]
-                if cand.size:
-                    d = p_ - cand.max()
-                    if d < 0.25 * length:  # the same peak, moved tailward by less than a quarter body
-                        speeds.append(d / dtf)
-    if not halfs or not speeds:
-        raise LampreyError("no travelling curvature wave found on the body in the analysis window")
-    return 2.0 * float(np.median(halfs)), float(np.median(speeds))
+    if method == "lag":
+        lag = max(1, int(round(lag_s / float(np.median(np.diff(tt))))))
+        for f, (pos, sg) in enumerate(peaks):
+            if f >= lag:
+                ppos, psg = peaks[f - lag]
+                dtf = tt[f] - tt[f - lag]
+                for p_, g_ in zip(pos, sg):
+                    cand = ppos[(psg == g_) & (ppos <= p_ + 1e-12)]
+                    if cand.size:
+                        d = p_ - cand.max()
+                        if d < 0.25 * length:  # the same peak, moved tailward by less than a quarter body
+                            speeds.append(d / dtf)
+        if not halfs or not speeds:
+            raise LampreyError("no travelling curvature wave found on the body in the analysis window")
+        return 2.0 * float(np.median(halfs)), float(np.median(speeds))
+    # a crest whose top is flat can show as two extrema of its sign with no extremum of the other
+    # sign between them; for tracking keep only the stronger, or the crest's track would hop
+    # from one to the other and break
+    single = []
+    for f, (pos, sg) in enumerate(peaks):
+        if pos.size < 2:
+            single.append((pos, sg))
+            continue
+        mag = np.abs(np.interp(pos, s[f], kappa[f]))
+        keep = []
+        for j in range(pos.size):
+            if keep and sg[j] == sg[keep[-1]]:
+                if mag[j] > mag[keep[-1]]:
+                    keep[-1] = j
+            else:
+                keep.append(j)
+        single.append((pos[keep], sg[keep]))
+    used, slopes, weights = [], [], []
+    for g, ts, ss in peak_tracks(tt, single, reach_L * length):
+        if ts.size >= 3 and ss.max() - ss.min() >= min_span * length:
+            used.append((g, ts, ss))
+            slopes.append(float(np.polyfit(ts, ss, 1)[0]))
+            weights.append(float(ts[-1] - ts[0]))
+    if not halfs or not slopes:
+        raise LampreyError(
+            f"no curvature crest travelled {min_span:g} L along the body in the analysis window "
+            f"{t0:g}–{t1:g} s (no travelling wave, or frames too far apart for a reach of {reach_L:g} L)")
+    c = float(np.dot(slopes, weights) / np.sum(weights))
+    lam = 2.0 * float(np.median(halfs))
+    if details:
+        return lam, c, {"tracks": used, "slopes": np.array(slopes), "durations": np.array(weights)}
+    return lam, c
 
 
-def summary(t, Xm, length, t0, t1, frequency=1.0, nu=0.01, v_act=None, com=None, tail=None):
+def centreline(X, static):
+    """The body's centreline for its curvature wave: the midpoints of the left and right lateral
+    nodes (frames, n + 1, 2) where ``static`` names them, else the stored midline nodes.
+
+    On fine grids the IB body's spine of 2n + 1 nodes carries a crumple below the grid scale
+    (its links keep their length, and the fluid does not see a mode shorter than a cell), which
+    the curvature of the spine itself picks up; the two sides, held apart by the cross links,
+    do not. Compact runs store every fourth spine node, which misses that crumple."""
+    X = np.asarray(X, float)
+    if "left" in static and "right" in static:
+        return 0.5 * (X[:, np.asarray(static["left"]), :] + X[:, np.asarray(static["right"]), :])
+    return X[:, np.asarray(static["midline"]), :]
+
+
+def summary(t, Xm, length, t0, t1, frequency=1.0, nu=0.01, v_act=None, com=None, tail=None, wave_line=None):
     """All kinematic measures of MODEL.md §5 over [t0, t1] (lengths in the unit of Xm).
 
     Returns U, U_Ls, A, A_L, wavelength, wavelength_L, wave_speed, wave_speed_Ls, Re, St and,
-    when ``v_act`` (the activation wave speed, length/s) is given, phase_lag.
+    when ``v_act`` (the activation wave speed, length/s) is given, phase_lag. ``wave_line``
+    (frames, k, 2): the line whose curvature wave gives the wavelength and wave speed (e.g.
+    :func:`centreline`); default Xm.
     """
     t, Xm = _check(t, Xm)
     if com is None:
@@ -196,7 +295,7 @@ def summary(t, Xm, length, t0, t1, frequency=1.0, nu=0.01, v_act=None, com=None,
         tail = Xm[:, -1]
     U, d = speed(t, com, t0, t1)
     A = tail_amplitude(t, tail, com, d, t0, t1, 1.0 / frequency)
-    lam, c = body_wave(t, Xm, length, t0, t1)
+    lam, c = body_wave(t, Xm if wave_line is None else wave_line, length, t0, t1)
     out = {"U": U, "U_Ls": U / length, "A": A, "A_L": A / length, "wavelength": lam,
            "wavelength_L": lam / length, "wave_speed": c, "wave_speed_Ls": c / length,
            "Re": U * length / nu, "St": frequency * A / U, "direction": [float(d[0]), float(d[1])]}

@@ -134,3 +134,58 @@ def test_analysis_window_after_six_beats():
     assert analysis_window(6.5) == (3.0, 6.0)
     with pytest.raises(LampreyError):
         analysis_window(0.9)
+
+
+@pytest.mark.parametrize("fps", [25, 100])
+def test_wave_speed_does_not_depend_on_the_frame_rate(fps):
+    """The crest tracker fits each crest's whole passage, so sampling the same growing-envelope
+    wave at 25 or 100 frames/s instead of 50 moves the wave speed by less than 0.5 %."""
+    wave = dict(lam=0.8 * L, a=lambda s: 0.01 * L + 0.04 * s)
+    c50 = kin.body_wave(*travelling_wave(fps=50, **wave), L, 1.0, 4.0)[1]
+    c = kin.body_wave(*travelling_wave(fps=fps, **wave), L, 1.0, 4.0)[1]
+    assert c == pytest.approx(c50, rel=5e-3)
+
+
+def test_wave_speed_of_a_wave_that_speeds_up_along_the_body():
+    """A wave whose crests speed up from 0.6 to 1.4 L/s along the body (y = a sin 2πf(τ(s) − t),
+    τ' = 1/c(s)). The tracker's speed is the duration-weighted mean of least-squares slopes
+    of s(t) over each crest's passage: computed here from the exact crest paths between 0.15 L
+    and 0.95 L, the estimate is within 3 % of it."""
+    c0, c1 = 0.6 * L, 1.4 * L
+    s = np.linspace(0, L, 641)
+    c_s = c0 + (c1 - c0) * s / L
+    tau = np.concatenate([[0.0], np.cumsum(np.diff(s) / (0.5 * (c_s[1:] + c_s[:-1])))])
+    fps, T = 50, 6.0
+    t = np.arange(int(T * fps) + 1) / fps
+    X = np.empty((t.size, s.size, 2))
+    X[..., 0] = -s[None, :]
+    X[..., 1] = 0.01 * L * np.sin(2 * np.pi * (tau[None, :] - t[:, None]))
+    lam, c = kin.body_wave(t, X, L, 1.0, 5.0)
+    # exact crest paths: s(t) where τ(s) = t − k/2, sampled at the frames inside [1, 5] s
+    slopes, w = [], []
+    for k in range(-20, 20):
+        ts = t[(t >= 1.0 - 1e-9) & (t <= 5.0 + 1e-9)]
+        ss = np.interp(ts - 0.5 * k, tau, s, left=np.nan, right=np.nan)
+        ok = np.isfinite(ss) & (ss > 0.15 * L) & (ss < 0.95 * L)
+        if ok.sum() >= 3 and np.ptp(ss[ok]) >= 0.3 * L:
+            slopes.append(np.polyfit(ts[ok], ss[ok], 1)[0])
+            w.append(np.ptp(ts[ok]))
+    ref = np.dot(slopes, w) / np.sum(w)
+    # (measured: 2.4 % low; the curvature extrema sit slightly off the crests of y where the
+    # wavelength changes along the body, and the last ones are lost near 0.95 L)
+    assert c == pytest.approx(ref, rel=0.03)
+
+
+def test_centreline_between_the_sides():
+    """With lateral nodes the centreline is their midpoint; without, the stored midline."""
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((4, 9, 2))
+    static = {"midline": np.array([0, 1, 2]), "left": np.array([3, 4, 5]), "right": np.array([6, 7, 8])}
+    np.testing.assert_allclose(kin.centreline(X, static), 0.5 * (X[:, 3:6] + X[:, 6:9]))
+    np.testing.assert_array_equal(kin.centreline(X, {"midline": np.array([2, 0])}), X[:, [2, 0]])
+
+
+def test_body_wave_rejects_an_unknown_method():
+    t, X = travelling_wave(fps=50)
+    with pytest.raises(LampreyError, match="method"):
+        kin.body_wave(t, X, L, 1.0, 4.0, method="phase")

@@ -287,3 +287,56 @@ def test_hydro_records_are_what_the_book_says():
             assert s["tracking_rms_cm"] < 0.01 * c["amp_L"] * c["L_cm"], (name, s["tracking_rms_cm"])
             xy = np.asarray(s["com_xy"])
             assert xy.shape == (len(s["com_t"]), 2) and np.all(np.isfinite(xy)), name
+
+
+def test_wave_measures_do_not_depend_on_the_weak_crest_guard():
+    """The book says the wavelength and wave speed stop moving once weak crests are kept: on the
+    committed stiff and σ runs of the study (figures/data/paper), going from the default
+    fraction 0.05 to 0.02 of the largest |κ| moves neither by more than 1 % (measured: not at
+    all on these 16 runs), while the first releases' 0.2 moves the wave speed of every one of
+    them by more than 5 % (measured: 8–34 %)."""
+    import _wave
+    from lampreyib import analysis as an
+    from lampreyib import kinematics as kin
+    from lampreyib.store import Run
+
+    items = _wave.stored_runs(roots=("paper",))
+    if not items:
+        pytest.skip("no stored stiff or σ runs in figures/data/paper")
+    far = 0
+    for _, c, d in items:
+        r = Run(d)
+        n, L = r["nodes"], r.metadata["length"]
+        t, X = n["t"], kin.centreline(n["X"], r["static"])
+        w0, w1 = an.analysis_window(float(t[-1]), r.config["activation"]["period"], 6)
+        lam, cw = kin.body_wave(t, X, L, w0, w1)
+        lam2, cw2 = kin.body_wave(t, X, L, w0, w1, min_rel=0.02)
+        assert lam2 == pytest.approx(lam, rel=0.01), c
+        assert cw2 == pytest.approx(cw, rel=0.01), c
+        far += abs(kin.body_wave(t, X, L, w0, w1, min_rel=0.2)[1] / cw - 1) > 0.05
+    assert far == len(items)
+
+
+def test_spine_frame_is_a_full_run_of_the_finer_grid():
+    """The stored frame that the book uses to show the spine's crumple comes from a full run of
+    the finer-grid sweep (every spine node, the two sides), and shows what the book says: the
+    spine turns by more than 1 rad somewhere from one node to the next, the centreline between
+    the sides nowhere by more than 0.5 rad, and both stay within a cell of each other."""
+    import json
+
+    import _wave
+
+    if not os.path.exists(_wave.SPINE_FRAME):
+        pytest.skip(f"no {_wave.SPINE_FRAME}")
+    sp = _wave.spine()
+    prov = json.loads(str(np.load(_wave.SPINE_FRAME)["provenance"]))
+    cfg = _flat(prov["config"])
+    ref = _flat(_sweep137.sweep_config())
+    assert {k for k in set(cfg) | set(ref) if cfg.get(k) != ref.get(k)} <= {("code",)}
+    assert sp["midline"].size == 2 * sp["left"].size - 1 == 2 * sp["right"].size - 1
+    cur = sp["curves"]
+    assert cur["spine (all nodes)"]["turn_max"] > 1.0
+    assert cur["centreline between the sides"]["turn_max"] < 0.5
+    X = sp["X"]
+    C = 0.5 * (X[sp["left"]] + X[sp["right"]])
+    assert np.max(np.hypot(*(X[sp["midline"][::2]] - C).T)) < sp["h_cm"]

@@ -1,10 +1,12 @@
-"""How the body-wave measures depend on the peak tracker's lag and on the midline's sampling.
+"""How the first releases' body-wave estimator (kinematics.body_wave(method="lag")) depends on
+its lag and on the midline's sampling; figures/_wave.py compares it with the crest tracker that
+replaced it.
 
 usage: python dev/swimming/wave_lag.py RUN [RUN ...]
 
 For each run (a full run directory or a compact one): the wavelength and the wave speed of
-lampreyib.kinematics.body_wave over 6–10 s with the tracker's lag_s = 0.02, 0.05, 0.1 (the
-default) and 0.2 s, the phase lag 1 − c/V_act that the wave speed gives, and f·λ, which a steady
+lampreyib.kinematics.body_wave(method="lag", min_rel=0.2) (the first releases' estimator) over
+6–10 s with lag_s = 0.02, 0.05, 0.1 (its default) and 0.2 s, the phase lag 1 − c/V_act that the wave speed gives, and f·λ, which a steady
 travelling wave's speed equals."""
 import sys
 
@@ -19,6 +21,6 @@ for d in sys.argv[1:]:
     v_act = r.config["activation"]["v_act_Ls"]
     print(f"{d}: {t.size} frames, {Xm.shape[1]} midline nodes")
     for lag in (0.02, 0.05, 0.1, 0.2):
-        lam, c = K.body_wave(t, Xm, L, 6.0, 10.0, lag_s=lag)
+        lam, c = K.body_wave(t, Xm, L, 6.0, 10.0, method="lag", lag_s=lag, min_rel=0.2)
         print(f"  lag_s {lag:4g} s: wavelength {lam / L:.3f} L (f·λ {f * lam / L:.3f} L/s), wave speed {c / L:.3f} L/s, "
               f"phase lag {1 - c / L / v_act:.3f}")
