@@ -46,15 +46,18 @@ def turn(rec):
 
 def changes(rec):
     """What a run changes against the batch's defaults: a tuple of 'mu' (a viscosity other than
-    0.01 P) and 'kappa' (an advection scheme other than κ = 1/3), empty for a default run."""
+    0.01 P), 'kappa' (an advection scheme other than κ = 1/3) and 'kernel' (a regularized delta
+    other than peskin4), empty for a default run."""
     c = rec["config"]
     return tuple(k for k, off in (("mu", abs(c["mu"] - 0.01) > 1e-12),
-                                  ("kappa", abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9)) if off)
+                                  ("kappa", abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9),
+                                  ("kernel", c.get("kernel", "peskin4") != "peskin4")) if off)
 
 
 def label(rec):
     c = rec["config"]
-    words = {"mu": f"μ = {c['mu']:g} P", "kappa": f"κ = {c.get('kappa', 1 / 3):g} (centred)"}
+    words = {"mu": f"μ = {c['mu']:g} P", "kappa": f"κ = {c.get('kappa', 1 / 3):g} (centred)",
+             "kernel": f"{c.get('kernel')} delta"}
     extra = [words[k] for k in changes(rec)]
     return f"h = L/{c['L_cm'] / c['h_cm']:.0f}" + (", " + ", ".join(extra) if extra else "")
 

@@ -1,7 +1,7 @@
 """A prescribed travelling wave on the lamprey body, free to translate and rotate (self-propelled).
 
-usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU] [ROT] [H0] [KAPPA]   (JSON=PATH also writes the record,
-hydro_json.py)
+usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU] [ROT] [H0] [KAPPA] [KERNEL]   (JSON=PATH also writes the
+record, hydro_json.py; KERNEL: a regularized delta of lampreyib.ib.KINDS, default peskin4)
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
 arclength so the midline keeps its length; lateral nodes at +-w(s)/2 along the normal.
@@ -23,6 +23,7 @@ amp = float(a[4]) if len(a) > 4 else 0.125; lam = float(a[5]) if len(a) > 5 else
 mu = float(a[6]) if len(a) > 6 else 0.01
 H0 = float(a[8]) if len(a) > 8 else 0.03125 / 1.03125   # head amplitude / tail amplitude
 kappa = float(a[9]) if len(a) > 9 else 1.0 / 3.0   # the advection scheme's κ
+kernel = a[10] if len(a) > 10 else "peskin4"        # the regularized delta
 h = 7.5 * L / nx
 ny = next_fast_len(int(round(3 * L / h)), real=True)
 g = Grid(nx, ny, h)
@@ -64,8 +65,8 @@ def ff(t, Xh, V):
     return Kt * (P - Xh)
 
 last_ang = [0.0]   # the body's rotation from its start (rad), from the targets' rigid fit
-ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff)
-print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu} kappa {kappa:.4g}", flush=True)
+ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff, kind=kernel)
+print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu} kappa {kappa:.4g} kernel {kernel}", flush=True)
 t0 = time.time(); xs = []; ts = []; err = []; angs = []
 while ibi.t < T:
     ibi.step(dt)
@@ -95,6 +96,8 @@ import hydro_json
 hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_cm": g.Lx, "Ly_cm": g.Ly, "T_s": T,
                   "Kt": Kt, "amp_L": amp, "lambda_L": lam, "head_amp_fraction": H0, "period_s": 1.0, "mu": mu,
                   "rho": 1.0, "kappa": kappa, "rotation_free": bool(ROT), "dt": dt, "L_cm": L,
+                  # (written only when not the default, so that the earlier records read the same)
+                  **({"kernel": kernel} if kernel != "peskin4" else {}),
                   "body": "build_body() defaults; midline y = A(s) sin(2 pi (s/lambda - t)), A = amp L (H0 + (1 - H0) s/L)"},
                  {"t0": bins, "width_s": 0.5, "U_Ls": speeds,
                   "tracking_rms_cm": float(np.mean(err[len(err) // 2:])),

@@ -27,4 +27,5 @@ run wave_nx1024 dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1
 run tow_nx1024_mu0.001 dev/swimming/tow.py 1024 6.283 6 1e5 0.001
 run wave_nx2048 dev/swimming/freewave.py 2048 8 1e5 0.12 0.8 0.01 1
 run wave_nx1024_kappa1 dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1 0.030303030303030304 1.0
+run wave_nx512_peskin3 dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1 0.030303030303030304 0.3333333333333333 peskin3
 echo done
