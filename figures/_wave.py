@@ -110,6 +110,25 @@ def spine(path=SPINE_FRAME):
             "midline": z["midline"], "left": z["left"], "right": z["right"]}
 
 
+def link_strains(path=SPINE_FRAME):
+    """{link family: (min, rms, max) of length / rest length − 1} in the stored frame, for the
+    links of ``build_body()`` (the sweep's body is the default one)."""
+    from lampreyib.body import build_body
+
+    X = np.load(path, allow_pickle=False)["X"]
+    st = build_body().structure
+    if st.n_nodes != X.shape[0]:
+        raise ValueError(f"{path}: {X.shape[0]} nodes, the default body has {st.n_nodes}")
+    out = {}
+    for name, sel in build_body().links.items():
+        idx = np.arange(st.n_links)[sel]
+        R = st.link_R[idx]
+        e = np.hypot(*(X[st.link_a[idx]] - X[st.link_b[idx]]).T)[R > 0] / R[R > 0] - 1
+        if e.size:
+            out[name] = (float(e.min()), float(np.sqrt(np.mean(e ** 2))), float(e.max()))
+    return out
+
+
 def main(dirs=None):
     items = [("", os.path.basename(d.rstrip("/")), d) for d in dirs] if dirs else stored_runs()
     labs = [lab for lab, _, _ in TRACKER]
@@ -129,6 +148,9 @@ def main(dirs=None):
         for k, v in sp["curves"].items():
             print(f"  {k:30s} {v['nodes']:4d} nodes, {v['spacing_cm']:.4f} cm apart: turning angle rms {v['turn_rms']:.3f}, "
                   f"max {v['turn_max']:.2f} rad; node offset rms {1e4 * v['offset_rms_cm']:.0f} µm")
+        print("  link strains (length / rest length − 1; the links of rest length 0, at the tips, left out):")
+        for k, (lo, rms, hi) in link_strains().items():
+            print(f"    {k:12s} {100 * lo:+6.1f} … {100 * hi:+5.1f} %, rms {100 * rms:.1f} %")
 
 
 if __name__ == "__main__":

@@ -321,7 +321,8 @@ def test_spine_frame_is_a_full_run_of_the_finer_grid():
     """The stored frame that the book uses to show the spine's crumple comes from a full run of
     the finer-grid sweep (every spine node, the two sides), and shows what the book says: the
     spine turns by more than 1 rad somewhere from one node to the next, the centreline between
-    the sides nowhere by more than 0.5 rad, and both stay within a cell of each other."""
+    the sides nowhere by more than 0.5 rad, both stay within a cell of each other, and the
+    spine's links keep their length to within 5 %."""
     import json
 
     import _wave
@@ -340,3 +341,6 @@ def test_spine_frame_is_a_full_run_of_the_finer_grid():
     X = sp["X"]
     C = 0.5 * (X[sp["left"]] + X[sp["right"]])
     assert np.max(np.hypot(*(X[sp["midline"][::2]] - C).T)) < sp["h_cm"]
+    # the crumple keeps the spine's links near their length (measured: −2.9 … +2.1 %)
+    lo, _, hi = _wave.link_strains()["midline"]
+    assert -0.05 < lo and hi < 0.05
