@@ -6,7 +6,8 @@ lampreyib.kinematics.body_wave over the analysis window, on the curve lampreyib.
 (every second frame only, a reach of 0.1 or 0.25 L between frames, tracks of at least 0.2 or
 0.5 L), and with the earlier estimator (method "lag") at lag_s = 0.05, 0.1 and 0.2 s. The
 book's *Energetics and kinematics* chapter shows the table; ``python figures/_wave.py [DIR ...]``
-prints it (default: the stiff and σ codes of figures/data/paper, paperB and sweep137).
+prints it (default: the stiff and σ codes of figures/data/paper, paperB and sweep137), and
+``python figures/_wave.py --groups`` the reproduction table's body-wave rows under both estimators.
 
 The second part reads one frame of a full finer-grid run, committed with its provenance by
 ``dev/swimming/spine_frame.py`` (figures/data/sweep137/spine_frame_V00S.npz), and measures how
@@ -129,6 +130,31 @@ def link_strains(path=SPINE_FRAME):
     return out
 
 
+def group_means(roots=("paper", "paperB")):
+    """The reproduction table's body-wave rows (lampreyib.reproduction.table: group means of the
+    wave speed, wavelength and phase lag) for each stored set, with the crest tracker and with the
+    first releases' estimator (body_wave(method="lag", min_rel=0.2)): {set: {key: (paper, now,
+    before)}}."""
+    import functools
+
+    from lampreyib import kinematics as kin
+    from lampreyib import reproduction as R
+
+    keys = ("c_stiff", "lam_stiff", "lag_stiff", "lam_soft", "lag_soft")
+    out = {}
+    for root in roots:
+        d = os.path.join(DATA, root)
+        now = {r["key"]: r for r in R.table(d) if r["key"] in keys}
+        orig = kin.body_wave
+        kin.body_wave = functools.partial(orig, method="lag", min_rel=0.2)
+        try:
+            old = {r["key"]: r for r in R.table(d) if r["key"] in keys}
+        finally:
+            kin.body_wave = orig
+        out[root] = {k: (now[k]["paper"], now[k]["ours"], old[k]["ours"]) for k in keys if k in now}
+    return out
+
+
 def main(dirs=None):
     items = [("", os.path.basename(d.rstrip("/")), d) for d in dirs] if dirs else stored_runs()
     labs = [lab for lab, _, _ in TRACKER]
@@ -154,4 +180,9 @@ def main(dirs=None):
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:] or None)
+    if sys.argv[1:2] == ["--groups"]:
+        for root, rows in group_means().items():
+            for k, (paper, now, before) in rows.items():
+                print(f"{root:7s} {k:10s} paper {paper:<6g} crest tracker {now:.3f}   first estimator {before:.3f}")
+    else:
+        main(sys.argv[1:] or None)
