@@ -344,3 +344,30 @@ def test_spine_frame_is_a_full_run_of_the_finer_grid():
     # the crumple keeps the spine's links near their length (measured: −2.9 … +2.1 %)
     lo, _, hi = _wave.link_strains()["midline"]
     assert -0.05 < lo and hi < 0.05
+
+
+def test_crumple_record_is_what_the_book_says():
+    """The short runs of dev/swimming/crumple.py (figures/data/sweep137/crumple.json), as the
+    Energetics chapter describes them: each carries its provenance and a spine series to 0.5 s;
+    the spine stays straight until about 0.3 s
+    and crumples by 0.5 s in the base run; half the time step and the regulariser off give the
+    same crumple (within 10 %); without muscle force, and on the study's grid, the spine stays
+    smooth (below a tenth of the base run's rms)."""
+    import json
+
+    path = os.path.join(_sweep137.ROOT, "crumple.json")
+    if not os.path.exists(path):
+        pytest.skip(f"no {path}")
+    rec = json.load(open(path))
+    v = rec["variants"]
+    assert set(v) == {"base", "dt/2", "passive", "c = 0", "L/68"}
+    for name, e in v.items():
+        assert e["provenance"].get("git_commit") and e["provenance"].get("wall_s", 0) > 0, name
+        assert len(e["t"]) == len(e["turn_rms"]) == len(e["turn_max"]) and e["t"][-1] == pytest.approx(0.5), name
+    at = lambda k, tq: float(np.interp(tq, v[k]["t"], v[k]["turn_rms"]))  # noqa: E731
+    base = at("base", 0.5)
+    assert at("base", 0.2) < 1e-3 < 0.05 < base
+    assert at("dt/2", 0.5) == pytest.approx(base, rel=0.1)
+    assert at("c = 0", 0.5) == pytest.approx(base, rel=0.1)
+    assert max(v["passive"]["turn_rms"]) < 0.1 * base
+    assert at("L/68", 0.5) < 0.1 * base
