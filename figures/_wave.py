@@ -32,19 +32,28 @@ TRACKER = [("default", {}, 1), ("every 2nd frame", {}, 2), ("reach 0.1 L", {"rea
 LAGS = (0.05, 0.1, 0.2)
 
 
+def wave_input(run_dir, skip_cycles=6):
+    """(t, centreline, L, t0, t1) of a stored run: what lampreyib.analysis hands to body_wave."""
+    from lampreyib import analysis as an
+    from lampreyib import kinematics as kin
+    from lampreyib.store import Run
+
+    r = Run(run_dir)
+    n = r["nodes"]
+    t = n["t"]
+    w0, w1 = an.analysis_window(float(t[-1]), r.config["activation"]["period"], skip_cycles)
+    return t, kin.centreline(n["X"], r["static"]), r.metadata["length"], w0, w1
+
+
 def measure(run_dir, skip_cycles=6):
     """Wave measures of one run: {'wavelength_L', 'v_act_Ls', 'tracks': {label: L/s},
     'lag': {lag_s: L/s}}; None where the window holds no travelling wave."""
-    from lampreyib import analysis as an
     from lampreyib import kinematics as kin
     from lampreyib.errors import LampreyError
     from lampreyib.store import Run
 
-    r = Run(run_dir)
-    n, st, L = r["nodes"], r["static"], r.metadata["length"]
-    t, X = n["t"], kin.centreline(n["X"], st)
-    w0, w1 = an.analysis_window(float(t[-1]), r.config["activation"]["period"], skip_cycles)
-    out = {"v_act_Ls": r.config["activation"]["v_act_Ls"], "tracks": {}, "lag": {}}
+    t, X, L, w0, w1 = wave_input(run_dir, skip_cycles)
+    out = {"v_act_Ls": Run(run_dir).config["activation"]["v_act_Ls"], "tracks": {}, "lag": {}}
     # a setting under which no crest qualifies (e.g. none travels 0.5 L) gives NaN
     for lab, kw, stride in TRACKER:
         try:
@@ -95,6 +104,8 @@ def spine(path=SPINE_FRAME):
     turning angle between consecutive segments (rad) and the rms offset of each node from the
     midpoint of its two neighbours (cm); plus the frame's time, the grid spacing h (cm) and
     the frame's arrays."""
+    from lampreyib.kinematics import turning_angles
+
     z = np.load(path, allow_pickle=False)
     X = z["X"]
     curves = {"spine (all nodes)": X[z["midline"]], "spine, every 4th node": X[z["midline"][::4]],
@@ -102,7 +113,7 @@ def spine(path=SPINE_FRAME):
     out = {}
     for k, P in curves.items():
         d = np.diff(P, axis=0)
-        turn = np.diff(np.unwrap(np.arctan2(d[:, 1], d[:, 0])))
+        turn = turning_angles(P)
         off = np.hypot(*(P[1:-1] - 0.5 * (P[2:] + P[:-2])).T)
         out[k] = {"nodes": P.shape[0], "turn_rms": float(np.sqrt(np.mean(turn ** 2))),
                   "turn_max": float(np.abs(turn).max()), "offset_rms_cm": float(np.sqrt(np.mean(off ** 2))),
@@ -117,11 +128,12 @@ def link_strains(path=SPINE_FRAME):
     from lampreyib.body import build_body
 
     X = np.load(path, allow_pickle=False)["X"]
-    st = build_body().structure
+    body = build_body()
+    st = body.structure
     if st.n_nodes != X.shape[0]:
         raise ValueError(f"{path}: {X.shape[0]} nodes, the default body has {st.n_nodes}")
     out = {}
-    for name, sel in build_body().links.items():
+    for name, sel in body.links.items():
         idx = np.arange(st.n_links)[sel]
         R = st.link_R[idx]
         e = np.hypot(*(X[st.link_a[idx]] - X[st.link_b[idx]]).T)[R > 0] / R[R > 0] - 1

@@ -266,6 +266,13 @@ def body_wave(t, Xm, length, t0, t1, smin=0.15, smax=0.95, n=641, smooth_L=0.1, 
     return lam, c
 
 
+def turning_angles(X):
+    """Turning angle (rad) between consecutive segments of polylines X (..., n, 2): (..., n − 2).
+    On an IB body its rms shows node-scale crumpling, which a smooth bend keeps near zero."""
+    d = np.diff(np.asarray(X, float), axis=-2)
+    return np.diff(np.unwrap(np.arctan2(d[..., 1], d[..., 0]), axis=-1), axis=-1)
+
+
 def centreline(X, static):
     """The body's centreline for its curvature wave: the midpoints of the left and right lateral
     nodes (frames, n + 1, 2) where ``static`` names them, else the stored midline nodes.

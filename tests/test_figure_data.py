@@ -296,19 +296,14 @@ def test_wave_measures_do_not_depend_on_the_weak_crest_guard():
     all on these 16 runs), while the first releases' 0.2 moves the wave speed of every one of
     them by more than 5 % (measured: 8–34 %)."""
     import _wave
-    from lampreyib import analysis as an
     from lampreyib import kinematics as kin
-    from lampreyib.store import Run
 
     items = _wave.stored_runs(roots=("paper",))
     if not items:
         pytest.skip("no stored stiff or σ runs in figures/data/paper")
     far = 0
     for _, c, d in items:
-        r = Run(d)
-        n, L = r["nodes"], r.metadata["length"]
-        t, X = n["t"], kin.centreline(n["X"], r["static"])
-        w0, w1 = an.analysis_window(float(t[-1]), r.config["activation"]["period"], 6)
+        t, X, L, w0, w1 = _wave.wave_input(d)
         lam, cw = kin.body_wave(t, X, L, w0, w1)
         lam2, cw2 = kin.body_wave(t, X, L, w0, w1, min_rel=0.02)
         assert lam2 == pytest.approx(lam, rel=0.01), c

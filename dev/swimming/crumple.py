@@ -17,7 +17,6 @@ over the 641 spine nodes) and writes the series, the changes and each run's prov
 RECORD.json (default figures/data/sweep137/crumple.json). The book's *Energetics and
 kinematics* chapter reads the record.
 """
-import copy
 import json
 import os
 import subprocess
@@ -30,6 +29,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
+from lampreyib.kinematics import turning_angles  # noqa: E402
 from lampreyib.store import Run, atomic_write, git_commit  # noqa: E402
 
 CODE, T_END = "VLWS", 0.5
@@ -48,7 +48,6 @@ def folder(name):
 
 def config(changes):
     c = json.load(open(os.path.join(ROOT, "dev", "swimming", "sweep_nx1024_cb.json")))
-    c = copy.deepcopy(c)
     c["code"], c["t_end"] = CODE, T_END
     for sec, kv in changes.items():
         c[sec].update(kv)
@@ -69,13 +68,11 @@ def run(workdir, name):
     return d
 
 
-def spine_turns(d):
-    """(t, rms, max) of the spine's turning angle between consecutive segments, every frame."""
-    r = Run(d)
+def spine_turns(r):
+    """(t, rms, max) of the spine's turning angle between consecutive segments, every frame of
+    the run ``r`` (lampreyib.store.Run)."""
     n, m = r["nodes"], np.asarray(r["static"]["midline"])
-    X = np.asarray(n["X"])[:, m, :]
-    seg = np.diff(X, axis=1)
-    turn = np.diff(np.unwrap(np.arctan2(seg[..., 1], seg[..., 0]), axis=1), axis=1)
+    turn = turning_angles(np.asarray(n["X"])[:, m, :])
     return np.asarray(n["t"]), np.sqrt(np.mean(turn ** 2, axis=1)), np.abs(turn).max(axis=1)
 
 
@@ -87,8 +84,8 @@ def main(workdir, record):
            "command": "python dev/swimming/crumple.py " + " ".join(sys.argv[1:]),
            "written_at_commit": git_commit()[0], "variants": {}}
     for name, d in dirs.items():
-        t, rms, mx = spine_turns(d)
         r = Run(d)
+        t, rms, mx = spine_turns(r)
         out["variants"][name] = {"changes": VARIANTS[name], "t": t.tolist(), "turn_rms": rms.tolist(),
                                  "turn_max": mx.tolist(), "h_cm": r.metadata["grid"]["h"],
                                  "spine_nodes_per_cell": float(r.metadata["grid"]["h"] / np.mean(np.hypot(

@@ -22,7 +22,7 @@ if "left" not in st:
     sys.exit(f"{run_dir} is a compact run (no lateral nodes stored): give a full run")
 f = int(np.argmin(np.abs(nodes["t"] - t_req)))
 cfg = r.config
-h = cfg["fluid"]["Lx_L"] * r.metadata["length"] / cfg["fluid"]["nx"]
+h = r.metadata["grid"]["h"]
 prov = {"source_run": run_dir, "source_provenance": r.provenance, "code": cfg.get("code"),
         "config": cfg, "copied_by": "dev/swimming/spine_frame.py", "copied_at_commit": git_commit()[0],
         "copied": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
