@@ -792,3 +792,71 @@ class SpacingRegulariser:
             return 0.0
         d = self._strain_jumps(X)
         return float(0.5 * np.sum(self.k_pair * d * d))
+
+
+class SpineBending:
+    """Bending resistance of the spine at the scale of its nodes: a numerical regularisation
+    of the midline (off by default).
+
+    Why. The spine's links are stiff along their length but nothing in the spine itself
+    resists a bend between two neighbouring links; the ties, cross links and diagonals hold
+    it to the sides only through links that are nearly normal to it. When the muscles
+    compress the body, the compressed spine on that elastic support is unstable at every
+    wavelength shorter than about 4 w/√(2ε) (ε its compressive strain, w the body's width).
+    The immersed-boundary interpolation cannot move the nodes on scales below the grid's, so
+    on the study's grid (9.4 spine nodes a cell) the spine stays smooth; on L/137 (4.7 a cell)
+    it crumples at one to two cells (the book's *Energetics* chapter).
+
+    What. With the spine nodes X_j, j = 0 … 2n, a node spacing ℓ = Δs/2, and a bending
+    rigidity B_j = c E w_eff(s_j)³/12 (c times the body's target flexural rigidity, with the
+    width floor of :func:`build_body`), the energy (per unit depth)
+
+        E = Σ_{j=1}^{2n−1} (B_j / (2 ℓ³)) |X_{j+1} − 2 X_j + X_{j−1}|²
+
+    is the discrete form of ∫ B κ²/2 ds for a straight rest shape. It is quadratic in X, so
+    its force F = −A X (A = Dᵀ diag(B/ℓ³) D, D the second difference along the spine) is
+    linear, and it is invariant under translation and rotation: the body stays a free swimmer
+    (zero net force and torque). On a compressed spine with the body's supports it removes the
+    instability once c > 0.75 ε² (see the book), and at wavelengths of the body it adds c to
+    the passive body's flexural rigidity over its target (c = 0.005: 0.5 %).
+
+    c : the dimensionless strength (``numerics.spine_bending_c``); 0 turns it off.
+    """
+
+    def __init__(self, body, c):
+        c = float(c)
+        if not (c >= 0.0 and np.isfinite(c)):
+            raise LampreyError(f"spine bending c = {c!r}; expected a finite number >= 0")
+        self.c = c
+        cfg = body.config
+        self.nodes = np.asarray(body.midline)
+        nm = self.nodes.size
+        self.ell = 0.5 * body.ds
+        w = np.maximum(body.w_mid, cfg.width_floor * body.w_max)
+        self.B = c * cfg.E * w ** 3 / 12.0
+        from scipy.sparse import diags
+
+        D = diags([np.ones(nm - 2), -2.0 * np.ones(nm - 2), np.ones(nm - 2)], [0, 1, 2], shape=(nm - 2, nm))
+        self.A = (D.T @ diags(self.B[1:-1] / self.ell ** 3) @ D).tocsr()
+        self._n_nodes = body.structure.n_nodes
+
+    def add_forces(self, X, F):
+        """Add the bending force on the spine nodes to the (N, 2) force array F, in place."""
+        if self.c != 0.0:
+            F[self.nodes] -= self.A @ X[self.nodes]
+        return F
+
+    def energy(self, X):
+        """E [erg/cm] of the positions X."""
+        if self.c == 0.0:
+            return 0.0
+        Xm = X[self.nodes]
+        return float(0.5 * np.sum(Xm * (self.A @ Xm)))
+
+    def stiffness_matrix(self):
+        """(2N × 2N) sparse 𝒦 = −∂F/∂X of the bending force, unknowns ordered as X.ravel()."""
+        from scipy.sparse import coo_matrix, kron, identity
+
+        A = self.A.tocoo()
+        full = coo_matrix((A.data, (self.nodes[A.row], self.nodes[A.col])), shape=(self._n_nodes, self._n_nodes))
+        return kron(full, identity(2), format="csr")

@@ -78,6 +78,11 @@ class NumericsConfig:
     #: shortened, active parts of the sides, with c times the collagen's stiffness, and leaves
     #: uniform and smoothly varying strains alone.
     lateral_spacing_c: float = 0.0
+    #: strength c of a bending resistance of the spine at the scale of its nodes
+    #: (lampreyib.body.SpineBending; 0: none, the study's runs): a rigidity of c times the
+    #: body's target E w³/12 on the midline. On grids finer than the study's the muscles'
+    #: compression buckles the spine below the grid scale without it.
+    spine_bending_c: float = 0.0
 
 
 @dataclass
@@ -164,7 +169,7 @@ class SwimmerConfig:
                 if f.name in ("kernel", "fft", "kappa") or (f.name == "Fmax" and v is None):
                     continue
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h",
-                                                                    "lateral_spacing_c"))
+                                                                    "lateral_spacing_c", "spine_bending_c"))
         if not (0 < self.activation.duty < 1):
             raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
         from .fluid import FFT_BACKENDS, fftw_available

@@ -333,11 +333,16 @@ def _jps_operator(grid, X, K, kind):
     return spla.LinearOperator((2 * N, 2 * N), matvec=matvec, dtype=float)
 
 
-def stiffness_dt_limit(grid, structure, X=None, rho=1.0, kind="peskin4", tol=1e-4, link_tension=None):
+def stiffness_dt_limit(grid, structure, X=None, rho=1.0, kind="peskin4", tol=1e-4, link_tension=None,
+                       extra_K=None):
     """Δt_c = 2 sqrt(ρ / λ_max(J P S K)) [s], the explicit-coupling stability limit of the
-    structure at positions X (default ``structure.X``); returns (dt_c, λ_max)."""
+    structure at positions X (default ``structure.X``); returns (dt_c, λ_max). ``extra_K``: an
+    optional (2N × 2N) sparse stiffness of forces the structure does not hold itself (for
+    example :meth:`lampreyib.body.SpineBending.stiffness_matrix`), added to its own."""
     X = structure.X if X is None else np.ascontiguousarray(X, dtype=np.float64)
     K = structure.stiffness_matrix(X, link_tension=link_tension)
+    if extra_K is not None:
+        K = (K + extra_K).tocsr()
     if K.nnz == 0 or not np.any(K.data):
         return np.inf, 0.0
     op = _jps_operator(grid, X, K, kind)

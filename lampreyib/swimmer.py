@@ -27,7 +27,7 @@ import numpy as np
 from scipy.fft import next_fast_len
 
 from . import activation as act
-from .body import BodyConfig, SpacingRegulariser, build_body
+from .body import BodyConfig, SpacingRegulariser, SpineBending, build_body
 from .codes import parse_code
 from .config import SwimmerConfig
 from .errors import LampreyError
@@ -107,6 +107,8 @@ class Swimmer:
         self._cK = self.beta * b.structure.link_K
         c_sp = float(config.numerics.lateral_spacing_c)
         self.spacing = SpacingRegulariser(b, c_sp) if c_sp > 0 else None
+        c_sb = float(config.numerics.spine_bending_c)
+        self.bending = SpineBending(b, c_sb) if c_sb > 0 else None
         if 0 < self.tau_v < self.dt:
             raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
         fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu, kappa=fc.kappa, fft=fc.fft)
@@ -114,7 +116,8 @@ class Swimmer:
                                max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain)
         if check_dt:
             # the links' explicit damping (numerics.link_damping_s) lowers the limit: damped_dt_limit
-            dt_c, _ = stiffness_dt_limit(self.grid, s, X, rho=fc.rho, kind=fc.kernel)
+            dt_c, _ = stiffness_dt_limit(self.grid, s, X, rho=fc.rho, kind=fc.kernel,
+                                         extra_K=None if self.bending is None else self.bending.stiffness_matrix())
             self.dt_limit = damped_dt_limit(dt_c, self.beta)
             if self.dt >= self.dt_limit:
                 damp = (f" with the link damping {self.beta:g} s (without it {dt_c:.3g} s)" if self.beta > 0 else "")
@@ -167,7 +170,10 @@ class Swimmer:
             T = T + self._cK * self.ib.structure.link_rates(X, V)
         if self.spacing is not None:
             T = T + self.spacing.tension(X)
-        return self.ib.structure.forces(X, link_tension=T)
+        F = self.ib.structure.forces(X, link_tension=T)
+        if self.bending is not None:
+            self.bending.add_forces(X, F)
+        return F
 
     def step(self):
         self.ib.step(self.dt)
@@ -235,7 +241,8 @@ class Swimmer:
                 "W_pos_mrate": np.float64(self.W_pos_mrate.sum()), "W_neg_mrate": np.float64(self.W_neg_mrate.sum()),
                 "kinetic": np.float64(self.ib.fluid.kinetic_energy()),
                 "elastic": np.float64(s.elastic_energy(self.ib.X)
-                                      + (self.spacing.energy(self.ib.X) if self.spacing is not None else 0.0)),
+                                      + (self.spacing.energy(self.ib.X) if self.spacing is not None else 0.0)
+                                      + (self.bending.energy(self.ib.X) if self.bending is not None else 0.0)),
                 "muscle_power": np.float64(-np.dot(self.force, self.dLdt))}
 
     # -- static metadata stored with the run -----------------------------------------------

@@ -1,4 +1,4 @@
-"""When and why the spine crumples on the finer grid: five short runs of VLWS and their spine.
+"""When and why the spine crumples on the finer grid: short runs of VLWS and their spine.
 
 usage: python dev/swimming/crumple.py WORKDIR [RECORD.json]   (from the repository root)
 
@@ -10,6 +10,8 @@ VLWS, run for 0.5 s (``lampreyib run … --config``) with one change:
   passive   activation.Fmax = 1e-6 dyn/cm (the muscles pull with nothing)
   c = 0     numerics.lateral_spacing_c = 0 (the regulariser off)
   L/68      fluid.nx = 512, numerics.dt = 1e-4 s (the study's grid and step, the same numerics)
+  bend C    numerics.spine_bending_c = C (the spine resists bending at the node scale with C
+            times the body's target rigidity; lampreyib.body.SpineBending), C = 0.002, 0.01
 
 two at a time, each in WORKDIR/NAME (a finished run is not run again). For every stored frame it
 measures the spine's turning angle between consecutive segments (its rms and largest value
@@ -39,6 +41,8 @@ VARIANTS = {
     "passive": {"activation": {"Fmax": 1e-6}},
     "c = 0": {"numerics": {"lateral_spacing_c": 0.0}},
     "L/68": {"fluid": {"nx": 512}, "numerics": {"dt": 1e-4}},
+    "bend 0.002": {"numerics": {"spine_bending_c": 0.002}},
+    "bend 0.01": {"numerics": {"spine_bending_c": 0.01}},
 }
 
 
