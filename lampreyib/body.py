@@ -837,13 +837,21 @@ class SpineBending:
         from scipy.sparse import diags
 
         D = diags([np.ones(nm - 2), -2.0 * np.ones(nm - 2), np.ones(nm - 2)], [0, 1, 2], shape=(nm - 2, nm))
-        self.A = (D.T @ diags(self.B[1:-1] / self.ell ** 3) @ D).tocsr()
+        self._k = self.B[1:-1] / self.ell ** 3
+        self.A = (D.T @ diags(self._k) @ D).tocsr()
         self._n_nodes = body.structure.n_nodes
 
     def add_forces(self, X, F):
         """Add the bending force on the spine nodes to the (N, 2) force array F, in place."""
         if self.c != 0.0:
-            F[self.nodes] -= self.A @ X[self.nodes]
+            # −Dᵀ diag(B/ℓ³) D X from differences of neighbours (A X would cancel the positions)
+            Xm = X[self.nodes]
+            q = self._k[:, None] * (Xm[2:] - 2.0 * Xm[1:-1] + Xm[:-2])
+            Fm = np.zeros_like(Xm)
+            Fm[:-2] -= q
+            Fm[1:-1] += 2.0 * q
+            Fm[2:] -= q
+            F[self.nodes] += Fm
         return F
 
     def energy(self, X):
@@ -851,7 +859,8 @@ class SpineBending:
         if self.c == 0.0:
             return 0.0
         Xm = X[self.nodes]
-        return float(0.5 * np.sum(Xm * (self.A @ Xm)))
+        d2 = Xm[2:] - 2.0 * Xm[1:-1] + Xm[:-2]   # not Xᵀ A X: that cancels the large positions
+        return float(0.5 * np.sum(self._k * np.sum(d2 * d2, axis=1)))
 
     def stiffness_matrix(self):
         """(2N × 2N) sparse 𝒦 = −∂F/∂X of the bending force, unknowns ordered as X.ravel()."""

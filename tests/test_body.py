@@ -346,3 +346,92 @@ def test_spacing_regulariser_resists_alternation_like_the_collagen(body):
     assert np.all(np.sign(T1[inner]) == np.sign(eps[inner]))   # longer links pulled shorter
     with pytest.raises(LampreyError, match="spacing"):
         B.SpacingRegulariser(body, -1.0)
+
+
+# ----------------------------------------------------------------------------- spine bending
+
+
+def test_spine_bending_is_a_discrete_beam_on_the_spine(body):
+    """SpineBending: its force is −∂E/∂X (central differences, exact for a quadratic energy
+    but for round-off: step 1e-4 cm, to 1e-6 of the largest force), acts on spine nodes only, sums to zero force and torque (1e-12 of Σ|F|), is
+    zero on the straight body, and on a circular arc of radius R its energy is the beam's
+    Σ B κ²/2 ℓ with κ = 1/R (to 1e-4; the chord of an arc of ℓ/R = 1e-3 rad)."""
+    st = body.structure
+    sb = B.SpineBending(body, 0.01)
+    rng = np.random.default_rng(5)
+    X = st.X + rng.normal(0.0, 5e-4, st.X.shape)
+    F = sb.add_forces(X, np.zeros_like(X))
+    e = 1e-4
+    fmax = np.abs(F).max()
+    for k in rng.choice(body.midline, 12, replace=False):
+        for d in range(2):
+            Xp, Xm = X.copy(), X.copy()
+            Xp[k, d] += e
+            Xm[k, d] -= e
+            g = -(sb.energy(Xp) - sb.energy(Xm)) / (2 * e)
+            assert abs(g - F[k, d]) <= 1e-6 * fmax
+    off = np.setdiff1d(np.arange(st.n_nodes), body.midline)
+    assert np.all(F[off] == 0.0)
+    scale = np.abs(F).sum()
+    assert np.all(np.abs(F.sum(axis=0)) <= 1e-12 * scale)
+    assert abs(np.sum(X[:, 0] * F[:, 1] - X[:, 1] * F[:, 0])) <= 1e-12 * scale * np.abs(X).max()
+    assert np.abs(sb.add_forces(st.X, np.zeros_like(X))).max() <= 1e-9 * fmax
+    R = 20.0
+    th = body.s_node / R
+    arc = np.column_stack([R * np.sin(th), R * (1.0 - np.cos(th))])
+    assert sb.energy(arc) == pytest.approx(np.sum(0.5 * sb.B[1:-1] / R ** 2 * sb.ell), rel=1e-4)
+    # B is c times the target E w_eff³/12 of build_body, and linear in c
+    assert sb.B[len(sb.B) // 2] == pytest.approx(0.01 * body.config.E * body.w_mid[len(sb.B) // 2] ** 3 / 12, rel=1e-12)
+    assert B.SpineBending(body, 0.03).energy(arc) == pytest.approx(3 * sb.energy(arc), rel=1e-12)
+    assert B.SpineBending(body, 0.0).energy(arc) == 0.0
+    with pytest.raises(LampreyError, match="spine bending"):
+        B.SpineBending(body, -1.0)
+
+
+def _prestressed(body, tension):
+    """The passive body in static equilibrium with a muscle tension ``tension``·Fmax·taper on
+    every active lateral link of both sides, and the link tensions."""
+    st = body.structure
+    T = np.zeros(st.n_links)
+    for side in ("left", "right"):
+        T[body.links[side]] = tension * 1.53e5 * body.taper * body.active
+    X, info = B.solve_static(body, st.forces(body.X0, link_tension=T) - st.forces(body.X0))
+    assert info["residual"] < 1e-8
+    return X, T
+
+
+def test_the_compressed_spine_buckles_without_node_scale_bending(body):
+    """Why SpineBending exists. The muscles' tension on the sides (here 0.5·Fmax·taper on every
+    active link of both sides, dyn/cm; Fmax ≈ 1.53e5, the study's) compresses the spine by about
+    2 %; the tangent stiffness of the body in that equilibrium (links and tensions,
+    Structure.stiffness_matrix) then has hundreds of negative modes, mostly spine motion normal to
+    the body: the spine buckles. SpineBending with c = 0.01 leaves none (eigenvalues above −1e-9
+    of the largest: the three rigid modes' round-off)."""
+    import scipy.linalg as sl
+
+    X, T = _prestressed(body, 0.5)
+    st = body.structure
+    strain = st.link_lengths(X)[body.links["midline"]] / st.link_R[body.links["midline"]] - 1.0
+    assert -0.03 < strain.min() < -0.01
+    K = st.stiffness_matrix(X, link_tension=T).toarray()
+    w, V = sl.eigh(K)
+    tol = 1e-9 * np.abs(w).max()
+    neg = w < -tol
+    assert neg.sum() > 100
+    # the most negative mode lives on the spine
+    v = V[:, 0].reshape(-1, 2)
+    assert np.sum(v[body.midline] ** 2) > 0.5
+    Kb = K + B.SpineBending(body, 0.01).stiffness_matrix().toarray()
+    assert sl.eigh(Kb, eigvals_only=True)[0] > -tol
+
+
+def test_spine_bending_force_is_its_stiffness_matrix_times_x(body):
+    """add_forces (differences of neighbours) equals −𝒦 X with 𝒦 = stiffness_matrix() (the
+    matrix the time-step check adds to the links'), to 1e-9 of the largest force, on positions
+    of the size of the domain's (the body shifted by 50 cm)."""
+    sb = B.SpineBending(body, 0.01)
+    rng = np.random.default_rng(7)
+    X = body.structure.X + 50.0 + rng.normal(0.0, 5e-4, body.structure.X.shape)
+    F = sb.add_forces(X, np.zeros_like(X))
+    FK = -(sb.stiffness_matrix() @ X.ravel()).reshape(-1, 2)
+    np.testing.assert_allclose(F, FK, rtol=0, atol=1e-9 * np.abs(F).max())

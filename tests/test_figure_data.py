@@ -347,7 +347,8 @@ def test_crumple_record_is_what_the_book_says():
     the spine stays straight until about 0.3 s
     and crumples by 0.5 s in the base run; half the time step and the regulariser off give the
     same crumple (within 10 %); without muscle force, and on the study's grid, the spine stays
-    smooth (below a tenth of the base run's rms)."""
+    smooth (below a tenth of the base run's rms), and so it does when the spine resists bending
+    at the node scale (numerics.spine_bending_c = 0.002 and 0.01)."""
     import json
 
     path = os.path.join(_sweep137.ROOT, "crumple.json")
@@ -355,7 +356,7 @@ def test_crumple_record_is_what_the_book_says():
         pytest.skip(f"no {path}")
     rec = json.load(open(path))
     v = rec["variants"]
-    assert set(v) == {"base", "dt/2", "passive", "c = 0", "L/68"}
+    assert set(v) == {"base", "dt/2", "passive", "c = 0", "L/68", "bend 0.002", "bend 0.01"}
     for name, e in v.items():
         assert e["provenance"].get("git_commit") and e["provenance"].get("wall_s", 0) > 0, name
         assert len(e["t"]) == len(e["turn_rms"]) == len(e["turn_max"]) and e["t"][-1] == pytest.approx(0.5), name
@@ -366,3 +367,5 @@ def test_crumple_record_is_what_the_book_says():
     assert at("c = 0", 0.5) == pytest.approx(base, rel=0.1)
     assert max(v["passive"]["turn_rms"]) < 0.1 * base
     assert at("L/68", 0.5) < 0.1 * base
+    for k in ("bend 0.002", "bend 0.01"):
+        assert max(v[k]["turn_rms"]) < 0.1 * base, k

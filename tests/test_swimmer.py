@@ -22,15 +22,19 @@ def small(code="VLWσ", t_end=0.2):
     return cfg
 
 
-@pytest.mark.parametrize("spacing_c, beta", [(0.0, 0.0), (1.0, 0.0), (1.0, 2e-5)])
-def test_internal_forces_sum_to_zero_force_and_torque(spacing_c, beta):
-    """Springs plus muscles (and the lateral spacing regulariser and the link damping where they
-    are on): Σ F = 0 and Σ X × F = 0 at every step (relative to Σ|F|)."""
+@pytest.mark.parametrize("spacing_c, beta, bend", [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (1.0, 2e-5, 0.0),
+                                                   (1.0, 2e-5, 0.01)])
+def test_internal_forces_sum_to_zero_force_and_torque(spacing_c, beta, bend):
+    """Springs plus muscles (and the lateral spacing regulariser, the link damping and the
+    spine's bending where they are on): Σ F = 0 and Σ X × F = 0 at every step (relative to
+    Σ|F|)."""
     cfg = small()
     cfg.numerics.lateral_spacing_c = spacing_c
     cfg.numerics.link_damping_s = beta
+    cfg.numerics.spine_bending_c = bend
     sw = Swimmer(cfg)
     assert (sw.spacing is not None) == (spacing_c > 0)
+    assert (sw.bending is not None) == (bend > 0)
     seen = []
     orig = sw._forces
 
@@ -49,6 +53,31 @@ def test_internal_forces_sum_to_zero_force_and_torque(spacing_c, beta):
         torque = np.sum(X[:, 0] * F[:, 1] - X[:, 1] * F[:, 0])
         assert np.all(np.abs(tot) <= 1e-12 * scale)
         assert abs(torque) <= 1e-12 * scale * np.abs(X).max()
+
+
+def test_spine_bending_enters_the_forces_and_the_time_step_check():
+    """numerics.spine_bending_c = c adds SpineBending's force to the swimmer's (the difference of
+    the forces with and without it, at one state, is that force, to 1e-10 of the largest total
+    force), and the start-up stiff-link check includes its stiffness: a strong bending (c = 1)
+    lowers the limit on the quick grid."""
+    from lampreyib.body import SpineBending
+
+    cfg = small(t_end=0.3)
+    sw = Swimmer(cfg)
+    for _ in range(600):
+        sw.step()
+    X, V = sw.ib.X.copy(), sw.ib.U.copy()
+    state = sw.state_dict()
+    F0 = sw._forces(sw.t, X, V).copy()
+    cfg_b = small(t_end=0.3)
+    cfg_b.numerics.spine_bending_c = 1.0
+    sb = Swimmer(cfg_b)
+    sb.load_state(state)
+    F1 = sb._forces(sb.t, X, V).copy()
+    Fb = SpineBending(sw.body, 1.0).add_forces(X, np.zeros_like(X))
+    np.testing.assert_allclose(F1 - F0, Fb, rtol=0, atol=1e-10 * np.abs(F0).max())
+    assert np.abs(Fb).max() > 1e3 * 1e-10 * np.abs(F0).max()
+    assert sb.dt_limit < 0.9 * sw.dt_limit
 
 
 def test_link_damping_is_a_dissipative_tension_along_the_links():
