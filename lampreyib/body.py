@@ -801,9 +801,9 @@ class SpineBending:
     Why. The spine's links are stiff along their length but nothing in the spine itself
     resists a bend between two neighbouring links; the ties, cross links and diagonals hold
     it to the sides only through links that are nearly normal to it. When the muscles
-    compress the body, the compressed spine on that elastic support is unstable at every
-    wavelength shorter than about 4 w/√(2ε) (ε its compressive strain, w the body's width).
-    The immersed-boundary interpolation cannot move the nodes on scales below the grid's, so
+    compress the body, the compressed spine on that elastic support is unstable at short
+    wavelengths (its tangent stiffness has hundreds of negative modes at 1–4 % compression:
+    ``dev/swimming/spine_buckling.py``). The immersed-boundary interpolation cannot move the nodes on scales below the grid's, so
     on the study's grid (9.4 spine nodes a cell) the spine stays smooth; on L/137 (4.7 a cell)
     it crumples at one to two cells (the book's *Energetics* chapter).
 
@@ -816,8 +816,8 @@ class SpineBending:
     is the discrete form of ∫ B κ²/2 ds for a straight rest shape. It is quadratic in X, so
     its force F = −A X (A = Dᵀ diag(B/ℓ³) D, D the second difference along the spine) is
     linear, and it is invariant under translation and rotation: the body stays a free swimmer
-    (zero net force and torque). On a compressed spine with the body's supports it removes the
-    instability once c > 0.75 ε² (see the book), and at wavelengths of the body it adds c to
+    (zero net force and torque). On the spine compressed by a strain ε with the body's supports
+    it removes every negative mode once c exceeds about 2–3 ε² (the same script), and at wavelengths of the body it adds c to
     the passive body's flexural rigidity over its target (c = 0.005: 0.5 %).
 
     c : the dimensionless strength (``numerics.spine_bending_c``); 0 turns it off.
