@@ -7,6 +7,10 @@ this configuration before the sweep began (the spacing study's two 10-s runs on 
 second run, from the same kernels as the sweep's (``figures/data/spacing/VLWs_nx1024_c1_beta2e-05_10s_r2``),
 stands for it here, and its first run is a replicate. ``python figures/_sweep137.py`` prints the
 table beside the same codes on the study's grid (both sets).
+
+The spine's node-scale bending (``numerics.spine_bending_c`` = 0.01, lampreyib.body.SpineBending):
+the same configuration with that entry (dev/swimming/sweep_nx1024_cbs.json), for some codes, stored
+compact in figures/data/spine137/CODE; :func:`bending_pairs` sets them beside the runs without it.
 """
 import json
 import os
@@ -25,6 +29,10 @@ CONFIG = os.path.join(os.path.dirname(HERE), "dev", "swimming", "sweep_nx1024_cb
 VLWS_RUNS = [os.path.join(DATA, "spacing", "VLWs_nx1024_c1_beta2e-05_10s_r2"),
              os.path.join(DATA, "spacing", "VLWs_nx1024_c1_beta2e-05_10s")]
 METRICS = ("U_Ls", "A_L", "St", "CoT", "CP")
+BEND_ROOT = os.path.join(DATA, "spine137")
+BEND_CONFIG = os.path.join(os.path.dirname(HERE), "dev", "swimming", "sweep_nx1024_cbs.json")
+#: the measures compared with and without the spine's bending
+BEND_METRICS = ("U_Ls", "A_L", "St", "CoT", "CP", "wavelength_L", "wave_speed_Ls", "phase_lag")
 
 
 def runs(root=ROOT):
@@ -47,9 +55,21 @@ def analyze(root=ROOT):
     return {c: _an(d) for c, d in rs.items()}, rs
 
 
-def sweep_config():
-    """The sweep's configuration file (dict)."""
-    return json.load(open(CONFIG))
+def sweep_config(path=CONFIG):
+    """The sweep's configuration file (dict); ``path=BEND_CONFIG`` for the runs with the spine's bending."""
+    return json.load(open(path))
+
+
+def bending_pairs():
+    """{code: (analyze() without, analyze() with the spine's bending)} for every code stored in
+    both figures/data/sweep137 and figures/data/spine137, and {code: (folder, folder)}."""
+    from lampreyib.analysis import analyze as _an
+
+    with_b = runs(BEND_ROOT) if os.path.isdir(BEND_ROOT) else {}
+    without = runs()
+    both = [c for c in with_b if c in without and os.path.dirname(with_b[c]) == BEND_ROOT]
+    return ({c: (_an(without[c]), _an(with_b[c])) for c in both},
+            {c: (without[c], with_b[c]) for c in both})
 
 
 def ratio(res, a, b, metric):
@@ -105,6 +125,12 @@ def main():
     for c, r in res137.items():
         print(f"{c:6s} " + " ".join(f"{sets[0].get(c, {}).get(m, np.nan):10.4g} {sets[1].get(c, {}).get(m, np.nan):10.4g} "
                                     f"{r[m]:10.4g}" for m in METRICS) + f"   {os.path.relpath(rs[c], HERE)}")
+    pairs, dirs = bending_pairs()
+    if pairs:
+        print("\nwithout → with the spine's bending (c = 0.01), L/137:")
+        print(f"{'code':6s} " + " ".join(f"{m:>22s}" for m in BEND_METRICS))
+        for c, (a, b) in pairs.items():
+            print(f"{c:6s} " + " ".join(f"{a[m]:10.4g} → {b[m]:<9.4g}" for m in BEND_METRICS))
 
 
 if __name__ == "__main__":

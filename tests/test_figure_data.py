@@ -184,6 +184,9 @@ SIDE_STUDIES = {
     # the 24 codes on L/137 with both regularisations (dev/swimming/sweep_nx1024_cb.json), as far as run
     "sweep137": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
                  ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft")},
+    # some of those codes again with the spine's node-scale bending (dev/swimming/sweep_nx1024_cbs.json)
+    "spine137": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
+                 ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft"), ("numerics", "spine_bending_c")},
     # the spacing study's 10-s L/68 runs with centred advection
     "kappa": {("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"), ("numerics", "muscle_rate_filter_s"),
               ("t_end",), ("fluid", "fft"), ("fluid", "kappa")},
@@ -256,6 +259,27 @@ def test_finer_grid_runs_share_the_sweep_configuration():
         assert changed <= {("code",)}, (d, changed)
     for c, d in rs.items():
         assert parse_code(Run(d).config["code"]).name == c, d
+
+
+def test_bending_runs_differ_from_the_finer_grid_runs_by_the_bending_only():
+    """The Results chapter sets the runs of figures/data/spine137 beside the same codes of
+    figures/data/sweep137 as 'the same but for the spine's bending': each must have exactly
+    dev/swimming/sweep_nx1024_cbs.json's configuration but for the code, and that file must be
+    the sweep's configuration with numerics.spine_bending_c > 0 added."""
+    from lampreyib.store import Run
+
+    pairs = _sweep137.bending_pairs()[1]
+    if not pairs:
+        pytest.skip(f"no runs under {_sweep137.BEND_ROOT}")
+    ref = _flat(_sweep137.sweep_config(_sweep137.BEND_CONFIG))
+    base = _flat(_sweep137.sweep_config())
+    assert {k for k in set(ref) | set(base) if ref.get(k) != base.get(k)} == {("numerics", "spine_bending_c")}
+    assert ref[("numerics", "spine_bending_c")] > 0
+    for c, (d0, d1) in pairs.items():
+        a = _flat(Run(d1).config)
+        assert {k for k in set(a) | set(ref) if a.get(k) != ref.get(k)} <= {("code",)}, d1
+        assert parse_code(Run(d1).config["code"]).name == c, d1
+        assert Run(d1).provenance.get("git_commit") and Run(d1).provenance.get("wall_s"), d1
 
 
 HYDRO = _hydro.DATA
