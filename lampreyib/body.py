@@ -803,9 +803,10 @@ class SpineBending:
     it to the sides only through links that are nearly normal to it. When the muscles
     compress the body, the compressed spine on that elastic support is unstable at short
     wavelengths (its tangent stiffness has hundreds of negative modes at 1–4 % compression:
-    ``dev/swimming/spine_buckling.py``). The immersed-boundary interpolation cannot move the nodes on scales below the grid's, so
-    on the study's grid (9.4 spine nodes a cell) the spine stays smooth; on L/137 (4.7 a cell)
-    it crumples at one to two cells (the book's *Energetics* chapter).
+    ``dev/swimming/spine_buckling.py``). The immersed-boundary interpolation cannot move the
+    nodes on scales below the grid's, so on the study's grid (9.4 spine nodes a cell) the spine
+    stays smooth; on L/137 (4.7 a cell) it crumples at one to two cells (the book's
+    *Energetics* chapter).
 
     What. With the spine nodes X_j, j = 0 … 2n, a node spacing ℓ = Δs/2, and a bending
     rigidity B_j = c E w_eff(s_j)³/12 (c times the body's target flexural rigidity, with the
@@ -817,8 +818,9 @@ class SpineBending:
     its force F = −A X (A = Dᵀ diag(B/ℓ³) D, D the second difference along the spine) is
     linear, and it is invariant under translation and rotation: the body stays a free swimmer
     (zero net force and torque). On the spine compressed by a strain ε with the body's supports
-    it removes every negative mode once c exceeds about 2–3 ε² (the same script), and at wavelengths of the body it adds c to
-    the passive body's flexural rigidity over its target (c = 0.005: 0.5 %).
+    it removes every negative mode once c exceeds about 2–3 ε² (the same script), and at the
+    body's own wavelengths it adds c to the passive body's flexural rigidity over its target
+    (c = 0.01: 1 %).
 
     c : the dimensionless strength (``numerics.spine_bending_c``); 0 turns it off.
     """
