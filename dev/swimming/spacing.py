@@ -4,8 +4,8 @@ usage: python dev/swimming/spacing.py RUN [RUN ...]
 
 For each run (any code, grid or c): the alternation of neighbouring lateral links' lengths
 (lampreyib.reproduction.link_alternation, in L0) at 0.5-s marks, the speed of the centre of
-mass over each half second, the lowest half-second mean muscle power, and how far the run
-got. Runs of one code and c on different grids are compared by the distance between their
+mass over each half second, the lowest half-second mean muscle power, the shortest lateral
+link over each half second (in L0), and how far the run got. Runs of one code and c on different grids are compared by the distance between their
 centre-of-mass displacements at 1 and 2 s (reproduction.separation(..., from_start=True)).
 """
 import argparse
@@ -29,7 +29,11 @@ def summary(r, L):
     return {"nx": r.config["fluid"]["nx"], "c": r.config["numerics"].get("lateral_spacing_c", 0.0),
             "t_end": t_end, "alternation_L0": {f"{s:g}": round(float(np.interp(s, tm, alt)), 4) for s in marks},
             "U_half_s_Ls": (interval_speeds(r, every=0.5, t_end=t_end)[1] / L).round(3).tolist(),
-            "lowest_half_s_muscle_power": float(min(pm))}
+            "lowest_half_s_muscle_power": float(min(pm)),
+            # the shortest muscle (lateral) link over each half second, in L0
+            "shortest_link_L0": [round(float(np.min(np.asarray(m["L"])[(tm > a) & (tm <= a + 0.5)])), 3)
+                                 for a in marks - 0.5],
+            "spine_bending_c": r.config["numerics"].get("spine_bending_c", 0.0)}
 
 
 def main():
