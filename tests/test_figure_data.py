@@ -180,7 +180,7 @@ SIDE_STUDIES = {
     "domain": {("fluid", "Lx_L"), ("fluid", "Ly_L"), ("fluid", "nx"), ("fluid", "head_x_L"), ("t_end",)},
     "resolution": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "muscle_rate_smooth_h"), ("t_end",)},
     "spacing": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
-                ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft")},
+                ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft"), ("numerics", "spine_bending_c")},
     # the 24 codes on L/137 with both regularisations (dev/swimming/sweep_nx1024_cb.json), as far as run
     "sweep137": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
                  ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft")},
