@@ -63,6 +63,15 @@ def atomic_write(path, writer):
             tmp.unlink()
 
 
+def write_json(path, obj, indent=1):
+    """Write ``obj`` as JSON to ``path`` atomically (:func:`atomic_write`)."""
+    def writer(tmp):
+        with open(tmp, "w") as fh:
+            json.dump(obj, fh, indent=indent)
+
+    atomic_write(path, writer)
+
+
 def data_root(root=None) -> str:
     """Folder of stored swimmer runs that the figures, the book and the studies read: ``root``
     if given, else $LAMPREYIB_DATA, else the committed paper-profile results figures/data/paper."""

@@ -32,7 +32,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 sys.path.insert(0, ROOT)
 
 from lampreyib.kinematics import turning_angles  # noqa: E402
-from lampreyib.store import Run, atomic_write, git_commit  # noqa: E402
+from lampreyib.store import Run, git_commit, write_json  # noqa: E402
 
 CODE, T_END = "VLWS", 0.5
 VARIANTS = {
@@ -99,11 +99,7 @@ def main(workdir, record):
             f"t = {tq:g} s: {np.interp(tq, t, rms):.3f}" for tq in (0.3, 0.4, 0.5)) + f" (largest {mx.max():.2f} rad)")
     out["wall_s"] = time.time() - t0
 
-    def writer(tmp):
-        with open(tmp, "w") as fh:
-            json.dump(out, fh, indent=1)
-
-    atomic_write(record, writer)
+    write_json(record, out)
     print("wrote", record)
 
 

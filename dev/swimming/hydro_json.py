@@ -1,9 +1,8 @@
 """The JSON record of a tow.py or freewave.py run (set JSON=PATH): its configuration, its
 half-second series, and the provenance of lampreyib.store (git commit, wall time, machine)."""
-import json
 import os
 
-from lampreyib.store import atomic_write, provenance
+from lampreyib.store import provenance, write_json
 
 
 def write(config, series, wall_s):
@@ -13,9 +12,5 @@ def write(config, series, wall_s):
     rec = {"config": config, "series": series, "provenance": provenance(config, wall_s)}
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
 
-    def writer(tmp):
-        with open(tmp, "w") as fh:
-            json.dump(rec, fh, indent=1)
-
-    atomic_write(path, writer)
+    write_json(path, rec)
     print("wrote", path)

@@ -13,7 +13,6 @@ three rigid modes are round-off) with SpineBending c = 0, and the smallest c tha
 figures/data/sweep137/spine_buckling.json) with its provenance; the book's *Energetics*
 chapter reads it.
 """
-import json
 import os
 import platform
 import sys
@@ -27,7 +26,7 @@ sys.path.insert(0, ROOT)
 
 from lampreyib import body as B  # noqa: E402
 from lampreyib.config import profile  # noqa: E402
-from lampreyib.store import atomic_write, git_commit  # noqa: E402
+from lampreyib.store import git_commit, write_json  # noqa: E402
 from lampreyib.swimmer import Swimmer  # noqa: E402
 
 
@@ -83,11 +82,7 @@ def main(record):
            "provenance": {"git_commit": commit, "dirty": dirty, "wall_s": time.time() - t0,
                           "machine": platform.node(), "python": platform.python_version()}}
 
-    def writer(tmp):
-        with open(tmp, "w") as fh:
-            json.dump(out, fh, indent=1)
-
-    atomic_write(record, writer)
+    write_json(record, out)
     print("wrote", record)
 
 
