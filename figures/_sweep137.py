@@ -60,6 +60,22 @@ def sweep_config(path=CONFIG):
     return json.load(open(path))
 
 
+BEND68 = (os.path.join(DATA, "spine68"), os.path.join(DATA, "spine68B"))
+
+
+def bending68():
+    """The study's codes on its own grid with the spine's bending: ({code: analyze()} of the
+    first runs (figures/data/spine68), {code: analyze()} of the scipy.fft replicates
+    (figures/data/spine68B)); empty where none are stored."""
+    from lampreyib.analysis import analyze as _an
+
+    out = []
+    for root in BEND68:
+        rs = runs(root) if os.path.isdir(root) else {}
+        out.append({c: _an(d) for c, d in rs.items() if os.path.dirname(d) == root})
+    return tuple(out)
+
+
 def bending_pairs():
     """{code: (analyze() without, analyze() with the spine's bending)} for every code stored in
     both figures/data/sweep137 and figures/data/spine137, and {code: (folder, folder)}."""

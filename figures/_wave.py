@@ -122,6 +122,21 @@ def spine(path=SPINE_FRAME):
             "midline": z["midline"], "left": z["left"], "right": z["right"]}
 
 
+def spine_turning(run_dir, t0=6.0, t1=10.0):
+    """Median over the frames in [t0, t1] of the rms turning angle (rad) between consecutive
+    segments of the stored spine nodes of a run (every fourth node in a compact run): about
+    0.02 rad for a smooth swimming body there, far more where the spine has buckled."""
+    from lampreyib.kinematics import turning_angles
+    from lampreyib.store import Run
+
+    r = Run(run_dir)
+    n = r["nodes"]
+    t = np.asarray(n["t"])
+    sel = (t >= t0) & (t <= t1)
+    P = np.asarray(n["X"])[sel][:, np.asarray(r["static"]["midline"]), :]
+    return float(np.median(np.sqrt(np.mean(turning_angles(P) ** 2, axis=1))))
+
+
 def link_strains(path=SPINE_FRAME):
     """{link family: (min, rms, max) of length / rest length − 1} in the stored frame, for the
     links of ``build_body()`` (the sweep's body is the default one)."""

@@ -12,6 +12,8 @@ import sys
 import numpy as np
 import pytest
 
+from lampreyib.config import SwimmerConfig
+
 FIGURES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "figures")
 if FIGURES not in sys.path:
     sys.path.insert(0, FIGURES)
@@ -187,6 +189,10 @@ SIDE_STUDIES = {
     # some of those codes again with the spine's node-scale bending (dev/swimming/sweep_nx1024_cbs.json)
     "spine137": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
                  ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft"), ("numerics", "spine_bending_c")},
+    # codes of the study (its configuration, second set) with the spine's node-scale bending, and
+    # a round-off replicate of some of them with scipy.fft (dev/swimming/sweep_nx512_bend*.json)
+    "spine68": {("numerics", "spine_bending_c")},
+    "spine68B": {("numerics", "spine_bending_c"), ("fluid", "fft")},
     # the spacing study's 10-s L/68 runs with centred advection
     "kappa": {("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"), ("numerics", "muscle_rate_filter_s"),
               ("t_end",), ("fluid", "fft"), ("fluid", "kappa")},
@@ -235,7 +241,9 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
             assert json.load(open(os.path.join(d, "FAILED.json")))["log"], name
         ref = Run(_common.run_dir(cfg["code"], os.path.join(DATA, "paperB"))).config
         a, b = _flat(cfg), _flat(ref)
-        changed = {k for k in set(a) | set(b) if a.get(k) != b.get(k)}
+        # an entry that one configuration lacks (written before the entry existed) has its default
+        dflt = _flat(SwimmerConfig().to_dict())
+        changed = {k for k in set(a) | set(b) if a.get(k, dflt.get(k)) != b.get(k, dflt.get(k))}
         assert changed <= SIDE_STUDIES[study], (name, changed - SIDE_STUDIES[study])
         if study == "domain":
             assert math.isclose(a[("fluid", "Lx_L")] / a[("fluid", "nx")], b[("fluid", "Lx_L")] / b[("fluid", "nx")]), name
