@@ -78,14 +78,15 @@ def bending68():
 
 def bending_pairs():
     """{code: (analyze() without, analyze() with the spine's bending)} for every code stored in
-    both figures/data/sweep137 and figures/data/spine137, and {code: (folder, folder)}."""
+    figures/data/spine137, and {code: (folder, folder)}; "without" is the run of
+    figures/data/sweep137, None where that code is not stored there (``000S``, which folds)."""
     from lampreyib.analysis import analyze as _an
 
     with_b = runs(BEND_ROOT) if os.path.isdir(BEND_ROOT) else {}
     without = runs()
-    both = [c for c in with_b if c in without and os.path.dirname(with_b[c]) == BEND_ROOT]
-    return ({c: (_an(without[c]), _an(with_b[c])) for c in both},
-            {c: (without[c], with_b[c]) for c in both})
+    codes = [c for c in with_b if os.path.dirname(with_b[c]) == BEND_ROOT]
+    return ({c: (_an(without[c]) if c in without else None, _an(with_b[c])) for c in codes},
+            {c: (without.get(c), with_b[c]) for c in codes})
 
 
 def ratio(res, a, b, metric):
@@ -146,7 +147,7 @@ def main():
         print("\nwithout → with the spine's bending (c = 0.01), L/137:")
         print(f"{'code':6s} " + " ".join(f"{m:>22s}" for m in BEND_METRICS))
         for c, (a, b) in pairs.items():
-            print(f"{c:6s} " + " ".join(f"{a[m]:10.4g} → {b[m]:<9.4g}" for m in BEND_METRICS))
+            print(f"{c:6s} " + " ".join(f"{a[m] if a else np.nan:10.4g} → {b[m]:<9.4g}" for m in BEND_METRICS))
 
 
 if __name__ == "__main__":
