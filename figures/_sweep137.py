@@ -136,7 +136,8 @@ def main():
     from lampreyib.reproduction import analyze_all
 
     res137, rs = analyze()
-    sets = [analyze_all(os.path.join(DATA, d), codes=list(res137))[0] for d in ("paper", "paperB")]
+    b68, b68B = bending68()
+    sets = [analyze_all(os.path.join(DATA, d), codes=sorted(set(res137) | set(b68)))[0] for d in ("paper", "paperB")]
     print(f"{len(res137)} codes on L/137: {', '.join(res137)}")
     print(f"{'code':6s} " + " ".join(f"{m + ' 68a':>10s} {m + ' 68b':>10s} {m + ' 137':>10s}" for m in METRICS))
     for c, r in res137.items():
@@ -148,6 +149,13 @@ def main():
         print(f"{'code':6s} " + " ".join(f"{m:>22s}" for m in BEND_METRICS))
         for c, (a, b) in pairs.items():
             print(f"{c:6s} " + " ".join(f"{a[m] if a else np.nan:10.4g} → {b[m]:<9.4g}" for m in BEND_METRICS))
+    if b68:
+        print("\nthe study's grid with the spine's bending (replicate with scipy.fft where stored) beside the study's sets:")
+        print(f"{'code':6s} " + " ".join(f"{m:>30s}" for m in BEND_METRICS))
+        for c, r in b68.items():
+            print(f"{c:6s} " + " ".join(
+                f"{r[m]:8.4g} {b68B[c][m] if c in b68B else np.nan:8.4g} | {sets[0].get(c, {}).get(m, np.nan):6.3g} "
+                f"{sets[1].get(c, {}).get(m, np.nan):6.3g}" for m in BEND_METRICS))
 
 
 if __name__ == "__main__":
