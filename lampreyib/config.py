@@ -81,8 +81,9 @@ class NumericsConfig:
     #: strength c of a bending resistance of the spine at the scale of its nodes
     #: (lampreyib.body.SpineBending; 0: none, the study's runs): a rigidity of c times the
     #: body's target E w³/12 on the midline. On grids finer than the study's the muscles'
-    #: compression buckles the spine below the grid scale without it.
-    spine_bending_c: float = 0.0
+    #: compression buckles the spine below the grid scale without it. Left out of the written
+    #: configuration at 0, so configurations (and hashes) of runs made before it are unchanged.
+    spine_bending_c: float = field(default=0.0, metadata={"omit_default": True})
 
 
 @dataclass

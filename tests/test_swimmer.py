@@ -359,6 +359,11 @@ def test_advection_kappa_setting():
     old = json.load(open(path))
     assert SwimmerConfig.load(path).to_dict() == old
     assert store.config_hash(SwimmerConfig.load(path).to_dict()) == store.config_hash(old)
+    # so does numerics.spine_bending_c at its default (0), and a non-zero one is written
+    assert "spine_bending_c" not in small().to_dict()["numerics"]
+    with_bend = small()
+    with_bend.numerics.spine_bending_c = 0.01
+    assert SwimmerConfig.from_dict(json.loads(json.dumps(with_bend.to_dict()))).numerics.spine_bending_c == 0.01
 
 
 def test_link_damping_lowers_the_checked_dt_limit():
