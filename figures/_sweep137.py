@@ -36,11 +36,12 @@ BEND_METRICS = ("U_Ls", "A_L", "St", "CoT", "CP", "wavelength_L", "wave_speed_Ls
 
 
 def runs(root=ROOT):
-    """{code: run folder} of every finished run of the finer-grid set, VLWσ's included."""
+    """{code: run folder} of every finished run under ``root``; for the finer-grid set (the
+    default root) VLWσ's run of the spacing study stands in where the sweep has none."""
     from lampreyib.reproduction import available, run_path
 
     out = {c: run_path(c, root) for c in available(root)}
-    if "VLWσ" not in out and os.path.exists(os.path.join(VLWS_RUNS[0], "run.h5")):
+    if root == ROOT and "VLWσ" not in out and os.path.exists(os.path.join(VLWS_RUNS[0], "run.h5")):
         out["VLWσ"] = VLWS_RUNS[0]
     from lampreyib.codes import ALL
 
@@ -69,11 +70,7 @@ def bending68():
     (figures/data/spine68B)); empty where none are stored."""
     from lampreyib.analysis import analyze as _an
 
-    out = []
-    for root in BEND68:
-        rs = runs(root) if os.path.isdir(root) else {}
-        out.append({c: _an(d) for c, d in rs.items() if os.path.dirname(d) == root})
-    return tuple(out)
+    return tuple({c: _an(d) for c, d in runs(root).items()} for root in BEND68)
 
 
 def bending_pairs():
@@ -82,11 +79,9 @@ def bending_pairs():
     figures/data/sweep137, None where that code is not stored there (``000S``, which folds)."""
     from lampreyib.analysis import analyze as _an
 
-    with_b = runs(BEND_ROOT) if os.path.isdir(BEND_ROOT) else {}
-    without = runs()
-    codes = [c for c in with_b if os.path.dirname(with_b[c]) == BEND_ROOT]
-    return ({c: (_an(without[c]) if c in without else None, _an(with_b[c])) for c in codes},
-            {c: (without.get(c), with_b[c]) for c in codes})
+    with_b, without = runs(BEND_ROOT), runs()
+    return ({c: (_an(without[c]) if c in without else None, _an(d)) for c, d in with_b.items()},
+            {c: (without.get(c), d) for c, d in with_b.items()})
 
 
 def ratio(res, a, b, metric):

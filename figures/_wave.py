@@ -32,13 +32,14 @@ TRACKER = [("default", {}, 1), ("every 2nd frame", {}, 2), ("reach 0.1 L", {"rea
 LAGS = (0.05, 0.1, 0.2)
 
 
-def wave_input(run_dir, skip_cycles=6):
-    """(t, centreline, L, t0, t1) of a stored run: what lampreyib.analysis hands to body_wave."""
+def wave_input(run, skip_cycles=6):
+    """(t, centreline, L, t0, t1) of a stored run (a folder or a lampreyib.store.Run): what
+    lampreyib.analysis hands to body_wave."""
     from lampreyib import analysis as an
     from lampreyib import kinematics as kin
     from lampreyib.store import Run
 
-    r = Run(run_dir)
+    r = run if isinstance(run, Run) else Run(run)
     n = r["nodes"]
     t = n["t"]
     w0, w1 = an.analysis_window(float(t[-1]), r.config["activation"]["period"], skip_cycles)
@@ -52,8 +53,9 @@ def measure(run_dir, skip_cycles=6):
     from lampreyib.errors import LampreyError
     from lampreyib.store import Run
 
-    t, X, L, w0, w1 = wave_input(run_dir, skip_cycles)
-    out = {"v_act_Ls": Run(run_dir).config["activation"]["v_act_Ls"], "tracks": {}, "lag": {}}
+    r = Run(run_dir)
+    t, X, L, w0, w1 = wave_input(r, skip_cycles)
+    out = {"v_act_Ls": r.config["activation"]["v_act_Ls"], "tracks": {}, "lag": {}}
     # a setting under which no crest qualifies (e.g. none travels 0.5 L) gives NaN
     for lab, kw, stride in TRACKER:
         try:
@@ -126,15 +128,10 @@ def spine_turning(run_dir, t0=6.0, t1=10.0):
     """Median over the frames in [t0, t1] of the rms turning angle (rad) between consecutive
     segments of the stored spine nodes of a run (every fourth node in a compact run): about
     0.02 rad for a smooth swimming body there, far more where the spine has buckled."""
-    from lampreyib.kinematics import turning_angles
-    from lampreyib.store import Run
+    from lampreyib.analysis import spine_turns
 
-    r = Run(run_dir)
-    n = r["nodes"]
-    t = np.asarray(n["t"])
-    sel = (t >= t0) & (t <= t1)
-    P = np.asarray(n["X"])[sel][:, np.asarray(r["static"]["midline"]), :]
-    return float(np.median(np.sqrt(np.mean(turning_angles(P) ** 2, axis=1))))
+    t, rms, _ = spine_turns(run_dir)
+    return float(np.median(rms[(t >= t0) & (t <= t1)]))
 
 
 def link_strains(path=SPINE_FRAME):

@@ -12,6 +12,17 @@ from .errors import LampreyError
 from .store import Run, has_step_parts_per_segment, run_pool_groups, work_splits
 
 
+def spine_turns(run):
+    """(t, rms, max) per stored frame of a run (a folder or a :class:`lampreyib.store.Run`): the
+    turning angle (rad) between consecutive segments of its stored spine nodes (every fourth in
+    a compact run; :func:`lampreyib.kinematics.turning_angles`). A smooth swimming body keeps the
+    rms near 0.02 rad at the compact runs' spacing; a buckled spine raises it."""
+    r = run if isinstance(run, Run) else Run(run)
+    n = r["nodes"]
+    turn = kin.turning_angles(np.asarray(n["X"])[:, np.asarray(r["static"]["midline"]), :])
+    return np.asarray(n["t"]), np.sqrt(np.mean(turn ** 2, axis=1)), np.abs(turn).max(axis=1)
+
+
 def analysis_window(t_end, period=1.0, skip_cycles=6):
     """[t0, t1]: after ``skip_cycles`` tail beats (the paper: 6), or from the middle of shorter
     runs, to the last whole cycle."""

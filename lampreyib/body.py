@@ -722,6 +722,14 @@ def summary(body):
     return "\n".join(lines)
 
 
+def _strength(what, c):
+    """A regularisation's strength c as a float, refused unless finite and ≥ 0."""
+    c = float(c)
+    if not (c >= 0.0 and np.isfinite(c)):
+        raise LampreyError(f"{what} c = {c!r}; expected a finite number >= 0")
+    return c
+
+
 class SpacingRegulariser:
     """A penalty on differences between the strains of neighbouring lateral links: a
     numerical regularisation of the lateral filaments (off by default).
@@ -750,10 +758,7 @@ class SpacingRegulariser:
     """
 
     def __init__(self, body, c):
-        c = float(c)
-        if not (c >= 0.0 and np.isfinite(c)):
-            raise LampreyError(f"lateral spacing regularisation c = {c!r}; expected a finite number >= 0")
-        self.c = c
+        self.c = _strength("lateral spacing regularisation", c)
         st = body.structure
         sides = [np.arange(st.n_links)[body.links["left"]], np.arange(st.n_links)[body.links["right"]]]
         self.links = np.concatenate(sides)
@@ -826,21 +831,13 @@ class SpineBending:
     """
 
     def __init__(self, body, c):
-        c = float(c)
-        if not (c >= 0.0 and np.isfinite(c)):
-            raise LampreyError(f"spine bending c = {c!r}; expected a finite number >= 0")
-        self.c = c
+        self.c = _strength("spine bending", c)
         cfg = body.config
         self.nodes = np.asarray(body.midline)
-        nm = self.nodes.size
         self.ell = 0.5 * body.ds
         w = np.maximum(body.w_mid, cfg.width_floor * body.w_max)
-        self.B = c * cfg.E * w ** 3 / 12.0
-        from scipy.sparse import diags
-
-        D = diags([np.ones(nm - 2), -2.0 * np.ones(nm - 2), np.ones(nm - 2)], [0, 1, 2], shape=(nm - 2, nm))
+        self.B = self.c * cfg.E * w ** 3 / 12.0
         self._k = self.B[1:-1] / self.ell ** 3
-        self.A = (D.T @ diags(self._k) @ D).tocsr()
         self._n_nodes = body.structure.n_nodes
 
     def add_forces(self, X, F):
@@ -865,9 +862,12 @@ class SpineBending:
         return float(0.5 * np.sum(self._k * np.sum(d2 * d2, axis=1)))
 
     def stiffness_matrix(self):
-        """(2N × 2N) sparse 𝒦 = −∂F/∂X of the bending force, unknowns ordered as X.ravel()."""
-        from scipy.sparse import coo_matrix, kron, identity
+        """(2N × 2N) sparse 𝒦 = −∂F/∂X of the bending force, unknowns ordered as X.ravel():
+        A = Dᵀ diag(B/ℓ³) D on the spine nodes' coordinates, D the second difference."""
+        from scipy.sparse import coo_matrix, diags, identity, kron
 
-        A = self.A.tocoo()
+        nm = self.nodes.size
+        D = diags([np.ones(nm - 2), -2.0 * np.ones(nm - 2), np.ones(nm - 2)], [0, 1, 2], shape=(nm - 2, nm))
+        A = (D.T @ diags(self._k) @ D).tocoo()
         full = coo_matrix((A.data, (self.nodes[A.row], self.nodes[A.col])), shape=(self._n_nodes, self._n_nodes))
         return kron(full, identity(2), format="csr")

@@ -31,7 +31,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
-from lampreyib.kinematics import turning_angles  # noqa: E402
+from lampreyib.analysis import spine_turns  # noqa: E402
 from lampreyib.store import Run, git_commit, write_json  # noqa: E402
 
 CODE, T_END = "VLWS", 0.5
@@ -70,14 +70,6 @@ def run(workdir, name):
     subprocess.run([sys.executable, "-m", "lampreyib", "run", CODE, "--profile", "paper", "--config", cfg,
                     "--out", d, "--no-progress"], check=True, env=env, cwd=ROOT)
     return d
-
-
-def spine_turns(r):
-    """(t, rms, max) of the spine's turning angle between consecutive segments, every frame of
-    the run ``r`` (lampreyib.store.Run)."""
-    n, m = r["nodes"], np.asarray(r["static"]["midline"])
-    turn = turning_angles(np.asarray(n["X"])[:, m, :])
-    return np.asarray(n["t"]), np.sqrt(np.mean(turn ** 2, axis=1)), np.abs(turn).max(axis=1)
 
 
 def main(workdir, record):
