@@ -61,16 +61,28 @@ def sweep_config(path=CONFIG):
     return json.load(open(path))
 
 
+#: the study's grid with the spine's bending: the study itself (figures/data/paper, the paper
+#: profile), and further runs of some of its codes: 000S run before the bending's force was
+#: written from differences of neighbours (round-off apart, the same configuration), and
+#: replicates with scipy.fft
+STUDY68 = os.path.join(DATA, "paper")
 BEND68 = (os.path.join(DATA, "spine68"), os.path.join(DATA, "spine68B"))
 
 
-def bending68():
+def bending68(codes=None):
     """The study's codes on its own grid with the spine's bending: ({code: analyze()} of the
-    first runs (figures/data/spine68), {code: analyze()} of the scipy.fft replicates
-    (figures/data/spine68B)); empty where none are stored."""
+    study's runs (figures/data/paper), {code: [analyze() of each further run]} from
+    figures/data/spine68 and spine68B); empty where none are stored. ``codes``: only those
+    (default: every code with a further run)."""
     from lampreyib.analysis import analyze as _an
 
-    return tuple({c: _an(d) for c, d in runs(root).items()} for root in BEND68)
+    more = {}
+    for root in BEND68:
+        for c, d in runs(root).items():
+            more.setdefault(c, []).append(_an(d))
+    want = list(more) if codes is None else list(codes)
+    study = {c: _an(d) for c, d in runs(STUDY68).items() if c in want}
+    return study, {c: more[c] for c in want if c in more}
 
 
 def bending_pairs():
@@ -131,8 +143,8 @@ def main():
     from lampreyib.reproduction import analyze_all
 
     res137, rs = analyze()
-    b68, b68B = bending68()
-    sets = [analyze_all(os.path.join(DATA, d), codes=sorted(set(res137) | set(b68)))[0] for d in ("paper", "paperB")]
+    b68, b68more = bending68()
+    sets = [analyze_all(os.path.join(DATA, d), codes=sorted(set(res137) | set(b68)))[0] for d in ("nobend", "nobendB")]
     print(f"{len(res137)} codes on L/137: {', '.join(res137)}")
     print(f"{'code':6s} " + " ".join(f"{m + ' 68a':>10s} {m + ' 68b':>10s} {m + ' 137':>10s}" for m in METRICS))
     for c, r in res137.items():
@@ -145,12 +157,11 @@ def main():
         for c, (a, b) in pairs.items():
             print(f"{c:6s} " + " ".join(f"{a[m] if a else np.nan:10.4g} → {b[m]:<9.4g}" for m in BEND_METRICS))
     if b68:
-        print("\nthe study's grid with the spine's bending (replicate with scipy.fft where stored) beside the study's sets:")
-        print(f"{'code':6s} " + " ".join(f"{m:>30s}" for m in BEND_METRICS))
+        print("\nthe study's grid with the spine's bending (the study, then its further runs) | the two sets without it:")
         for c, r in b68.items():
-            print(f"{c:6s} " + " ".join(
-                f"{r[m]:8.4g} {b68B[c][m] if c in b68B else np.nan:8.4g} | {sets[0].get(c, {}).get(m, np.nan):6.3g} "
-                f"{sets[1].get(c, {}).get(m, np.nan):6.3g}" for m in BEND_METRICS))
+            print(f"{c:6s} " + "; ".join(
+                f"{m} " + " ".join(f"{x[m]:.4g}" for x in [r] + b68more.get(c, []))
+                + f" | {sets[0].get(c, {}).get(m, np.nan):.3g} {sets[1].get(c, {}).get(m, np.nan):.3g}" for m in BEND_METRICS))
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ lampreyib.kinematics.body_wave over the analysis window, on the curve lampreyib.
 (every second frame only, a reach of 0.1 or 0.25 L between frames, tracks of at least 0.2 or
 0.5 L), and with the earlier estimator (method "lag") at lag_s = 0.05, 0.1 and 0.2 s. The
 book's *Energetics and kinematics* chapter shows the table; ``python figures/_wave.py [DIR ...]``
-prints it (default: the stiff and σ codes of figures/data/paper, paperB and sweep137), and
+prints it (default: the stiff and σ codes of figures/data/nobend, nobendB and sweep137), and
 ``python figures/_wave.py --groups`` the reproduction table's body-wave rows under both estimators.
 
 The second part reads one frame of a full finer-grid run, committed with its provenance by
@@ -81,7 +81,7 @@ def spread(values, v_act):
     return max(lags) - min(lags)
 
 
-def stored_runs(roots=("paper", "paperB", "sweep137")):
+def stored_runs(roots=("nobend", "nobendB", "sweep137")):
     """[(set name, code, folder)] of the stiff and σ runs stored under figures/data/ROOT."""
     from lampreyib.codes import SPRING_SOFT, parse_code
     from lampreyib.reproduction import available, run_path
@@ -95,7 +95,7 @@ def stored_runs(roots=("paper", "paperB", "sweep137")):
     return out
 
 
-def run_dirs(roots=("paper", "paperB", "sweep137")):
+def run_dirs(roots=("nobend", "nobendB", "sweep137")):
     """{(set name, code): folder} of :func:`stored_runs`."""
     return {(r, c): d for r, c, d in stored_runs(roots)}
 
@@ -154,7 +154,7 @@ def link_strains(path=SPINE_FRAME):
     return out
 
 
-def group_means(roots=("paper", "paperB")):
+def group_means(roots=("nobend", "nobendB")):
     """The reproduction table's body-wave rows (lampreyib.reproduction.table: group means of the
     wave speed, wavelength and phase lag) for each stored set, with the crest tracker and with the
     first releases' estimator (body_wave(method="lag", min_rel=0.2)): {set: {key: (paper, now,

@@ -95,6 +95,8 @@ def run(profile_name="paper", code="VLWσ", steps=400, warmup=50):
     saved.append((ib, "_ib", ib._ib))
     ib._ib = ibk
     patch(structure.Structure, "forces", "link forces")
+    from .body import SpineBending
+    patch(SpineBending, "add_forces", "spine bending")
     patch(muscle.MuscleBank, "step", "muscle kernel")
     patch(activation.MuscleDrive, "inputs", "muscle inputs (link lengths and rates)")
     patch(sw.ib, "force_fn", "_muscle coupling total")
@@ -113,7 +115,7 @@ def run(profile_name="paper", code="VLWσ", steps=400, warmup=50):
     t = {k: v / steps for k, v in T.t.items()}
     mc = t.pop("_muscle coupling total")
     t["muscle coupling: rate smoothing and filter, work accounting"] = mc - (
-        t["link forces"] + t["muscle kernel"] + t["muscle inputs (link lengths and rates)"])
+        t["link forces"] + t["muscle kernel"] + t["muscle inputs (link lengths and rates)"] + t.get("spine bending", 0.0))
     t["rest of the step (IB glue, checks)"] = inst_s - sum(t.values())
     steps_per_sim_s = 1.0 / sw.dt
     del fl

@@ -801,7 +801,8 @@ class SpacingRegulariser:
 
 class SpineBending:
     """Bending resistance of the spine at the scale of its nodes: a numerical regularisation
-    of the midline (off by default).
+    of the midline (on in both profiles at c = 0.01, lampreyib.config.PROFILE_SPINE_BENDING_C;
+    off in a configuration that does not set it).
 
     Why. The spine's links are stiff along their length but nothing in the spine itself
     resists a bend between two neighbouring links; the ties, cross links and diagonals hold
@@ -834,6 +835,11 @@ class SpineBending:
         self.c = _strength("spine bending", c)
         cfg = body.config
         self.nodes = np.asarray(body.midline)
+        # the spine's nodes are numbered in a row in build_body: a slice reads and writes them
+        # without copying through the index array (the same arithmetic, a third of the time)
+        n0 = int(self.nodes[0])
+        self._sel = slice(n0, n0 + self.nodes.size) if np.array_equal(
+            self.nodes, np.arange(n0, n0 + self.nodes.size)) else self.nodes
         self.ell = 0.5 * body.ds
         w = np.maximum(body.w_mid, cfg.width_floor * body.w_max)
         self.B = self.c * cfg.E * w ** 3 / 12.0
@@ -844,20 +850,20 @@ class SpineBending:
         """Add the bending force on the spine nodes to the (N, 2) force array F, in place."""
         if self.c != 0.0:
             # −Dᵀ diag(B/ℓ³) D X from differences of neighbours (A X would cancel the positions)
-            Xm = X[self.nodes]
+            Xm = X[self._sel]
             q = self._k[:, None] * (Xm[2:] - 2.0 * Xm[1:-1] + Xm[:-2])
             Fm = np.zeros_like(Xm)
             Fm[:-2] -= q
             Fm[1:-1] += 2.0 * q
             Fm[2:] -= q
-            F[self.nodes] += Fm
+            F[self._sel] += Fm
         return F
 
     def energy(self, X):
         """E [erg/cm] of the positions X."""
         if self.c == 0.0:
             return 0.0
-        Xm = X[self.nodes]
+        Xm = X[self._sel]
         d2 = Xm[2:] - 2.0 * Xm[1:-1] + Xm[:-2]   # not Xᵀ A X: that cancels the large positions
         return float(0.5 * np.sum(self._k * np.sum(d2 * d2, axis=1)))
 

@@ -79,9 +79,10 @@ class NumericsConfig:
     #: uniform and smoothly varying strains alone.
     lateral_spacing_c: float = 0.0
     #: strength c of a bending resistance of the spine at the scale of its nodes
-    #: (lampreyib.body.SpineBending; 0: none, the study's runs): a rigidity of c times the
-    #: body's target E w³/12 on the midline. On grids finer than the study's the muscles'
-    #: compression buckles the spine below the grid scale without it. Left out of the written
+    #: (lampreyib.body.SpineBending; 0: none, the study's earlier runs; both profiles set
+    #: PROFILE_SPINE_BENDING_C): a rigidity of c times the body's target E w³/12 on the midline.
+    #: Without it the muscles' compression buckles the spine below the grid scale, within a
+    #: second on L/137 and within the 10 s on the study's L/68. Left out of the written
     #: configuration at 0, so configurations (and hashes) of runs made before it are unchanged.
     spine_bending_c: float = field(default=0.0, metadata={"omit_default": True})
 
@@ -191,14 +192,28 @@ class SwimmerConfig:
         return self
 
 
+#: Both profiles give the spine its node-scale bending (lampreyib.body.SpineBending) at 1% of the
+#: body's target rigidity: without it the muscles' compression buckles the spine of the discrete
+#: body (the Energetics chapter, "The spine's crumple"). The dataclass default stays 0, so a stored
+#: configuration that lacks the entry (every run made before it existed) still reads as none.
+PROFILE_SPINE_BENDING_C = 0.01
+#: The codes without length dependence shorten some lateral links by more than half; the study
+#: runs to 0.9 (still stopping a run whose links collapse or tear).
+PROFILE_MAX_STRAIN = 0.9
+
+
 def profile(name: str, code: str = "VLWσ") -> SwimmerConfig:
-    """The default configuration of a profile ('quick' or 'paper')."""
+    """The default configuration of a profile ('quick' or 'paper'): the dataclass defaults with
+    the node-scale spine bending on (PROFILE_SPINE_BENDING_C) and the strain limit at
+    PROFILE_MAX_STRAIN; quick also has a coarse grid, a longer step and 3 s."""
     if name == "paper":
-        cfg = SwimmerConfig(code=code, profile="paper", t_end=10.0)
+        cfg = SwimmerConfig(code=code, profile="paper", t_end=10.0,
+                            numerics=NumericsConfig(max_strain=PROFILE_MAX_STRAIN, spine_bending_c=PROFILE_SPINE_BENDING_C))
     elif name == "quick":
         cfg = SwimmerConfig(code=code, profile="quick", t_end=3.0,
                             fluid=FluidConfig(nx=192),
-                            numerics=NumericsConfig(dt=2.5e-4),
+                            numerics=NumericsConfig(dt=2.5e-4, max_strain=PROFILE_MAX_STRAIN,
+                                                    spine_bending_c=PROFILE_SPINE_BENDING_C),
                             output=OutputConfig(nodes_hz=40.0, vorticity_hz=20.0, checkpoint_s=0.5))
     else:
         raise LampreyError(f"unknown profile {name!r}: use 'quick' or 'paper'")

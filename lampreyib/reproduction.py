@@ -253,21 +253,20 @@ def table(root=None, results=None):
 
 def markdown(rows, second=None, names=("ours", "ours, second set")):
     """The rows as a markdown table (quantity, paper, ours, §, note); with ``second`` (the rows
-    of :func:`table` for another set of runs of the same codes) a column for each set."""
-    if second is None:
-        out = f"| quantity | paper | {names[0]} | § | note |\n|---|---|---|---|---|\n"
-        for r in rows:
-            out += f"| {r['quantity']} | {r['paper_text']} | {_fmt(r['ours'])} | {r['section']} | {r['note']} |\n"
-        return out
-    b = {r["key"]: r for r in second}
-    out = f"| quantity | paper | {names[0]} | {names[1]} | § | note |\n|---|---|---|---|---|---|\n"
+    of :func:`table` for another set of runs of the same codes, or a list of such tables) a column
+    for each set, headed by ``names`` (one name per set, ``rows``' first)."""
+    others = [] if second is None else ([second] if not second or isinstance(second[0], dict) else list(second))
+    if len(names) < 1 + len(others):
+        raise ValueError(f"markdown: {1 + len(others)} sets of rows, {len(names)} names")
+    by = [{r["key"]: r for r in o} for o in others]
+    out = ("| quantity | paper | " + " | ".join(names[:1 + len(others)]) + " | § | note |\n|"
+           + "---|" * (4 + len(others)) + "\n")
     for r in rows:
-        rb = b.get(r["key"], {})
-        note = "; ".join(x for x in (r["note"], rb.get("note", "")) if x)
-        out += (f"| {r['quantity']} | {r['paper_text']} | {_fmt(r['ours'])} | {_fmt(rb.get('ours'))} | "
-                f"{r['section']} | {note} |\n")
+        rs = [b.get(r["key"], {}) for b in by]
+        note = "; ".join(x for x in [r["note"]] + [o.get("note", "") for o in rs] if x)
+        out += (f"| {r['quantity']} | {r['paper_text']} | " + " | ".join(_fmt(x.get("ours")) for x in [r] + rs)
+                + f" | {r['section']} | {note} |\n")
     return out
-
 
 
 #: the quantities compared between two sets of runs of the same codes

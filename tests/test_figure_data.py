@@ -177,7 +177,7 @@ def test_swimmers_without_v_l_w_do_not_depend_on_the_spring():
 
 
 DATA = os.path.join(os.path.dirname(FIGURES), "figures", "data")
-# what a side study may change against the study's configuration (the second set, paperB)
+# what a side study may change against the study's configuration (the second set without the spine bending, nobendB)
 SIDE_STUDIES = {
     "domain": {("fluid", "Lx_L"), ("fluid", "Ly_L"), ("fluid", "nx"), ("fluid", "head_x_L"), ("t_end",)},
     "resolution": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "muscle_rate_smooth_h"), ("t_end",)},
@@ -189,8 +189,9 @@ SIDE_STUDIES = {
     # some of those codes again with the spine's node-scale bending (dev/swimming/sweep_nx1024_cbs.json)
     "spine137": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
                  ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft"), ("numerics", "spine_bending_c")},
-    # codes of the study (its configuration, second set) with the spine's node-scale bending, and
-    # a round-off replicate of some of them with scipy.fft (dev/swimming/sweep_nx512_bend*.json)
+    # further runs of some codes of the study with the spine's node-scale bending (the paper
+    # profile, figures/data/paper): 000S from kernels that round differently, and replicates with
+    # scipy.fft (dev/swimming/sweep_nx512_bend*.json)
     "spine68": {("numerics", "spine_bending_c")},
     "spine68B": {("numerics", "spine_bending_c"), ("fluid", "fft")},
     # the spacing study's 10-s L/68 runs with centred advection
@@ -207,6 +208,42 @@ def _flat(d, pre=()):
         else:
             out[pre + (k,)] = v
     return out
+
+
+def test_committed_study_is_the_paper_profile():
+    """figures/data/paper is the study the book's Results read as `lampreyib run CODE --profile
+    paper`: every stored run there has exactly that profile's configuration (its code the one it
+    is filed under; an entry the stored configuration lacks reads as its default) and carries its
+    provenance. The study's earlier sets (nobend, nobendB) differ from it in the spine's bending
+    only, and the first also in the FFT library (scipy.fft)."""
+    from lampreyib.config import profile
+    from lampreyib.store import Run
+
+    root = os.path.join(DATA, "paper")
+    if not os.path.isdir(root):
+        pytest.skip(f"no {root}")
+    # an entry a stored configuration lacks has its default, but fluid.fft: the runs stored before
+    # that setting existed used scipy.fft (lampreyib.config.FluidConfig)
+    dflt = {**_flat(SwimmerConfig().to_dict()), ("fluid", "fft"): "scipy"}
+    n = 0
+    for c in ALL:
+        d = _common.run_dir(c, root)
+        if not os.path.exists(os.path.join(d, "run.h5")):
+            continue
+        r = Run(d)
+        assert r.provenance.get("git_commit") and r.provenance.get("wall_s"), c
+        a, b = _flat(r.config), _flat(profile("paper", c).to_dict())
+        changed = {k for k in set(a) | set(b) if a.get(k, dflt.get(k)) != b.get(k, dflt.get(k))}
+        assert not changed, (c, changed)
+        n += 1
+        for old, allowed in (("nobend", {("numerics", "spine_bending_c"), ("fluid", "fft")}),
+                             ("nobendB", {("numerics", "spine_bending_c")})):
+            od = _common.run_dir(c, os.path.join(DATA, old))
+            if os.path.exists(os.path.join(od, "run.h5")):
+                o = _flat(Run(od).config)
+                ch = {k for k in set(a) | set(o) if a.get(k, dflt.get(k)) != o.get(k, dflt.get(k))}
+                assert ch <= allowed, (c, old, ch - allowed)
+    assert n > 0
 
 
 @pytest.mark.parametrize("study", sorted(SIDE_STUDIES))
@@ -239,7 +276,7 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
         else:
             cfg = json.load(open(os.path.join(d, "config.json")))
             assert json.load(open(os.path.join(d, "FAILED.json")))["log"], name
-        ref = Run(_common.run_dir(cfg["code"], os.path.join(DATA, "paperB"))).config
+        ref = Run(_common.run_dir(cfg["code"], os.path.join(DATA, "nobendB"))).config
         a, b = _flat(cfg), _flat(ref)
         # an entry that one configuration lacks (written before the entry existed) has its default
         dflt = _flat(SwimmerConfig().to_dict())
@@ -323,16 +360,17 @@ def test_hydro_records_are_what_the_book_says():
 
 def test_wave_measures_do_not_depend_on_the_weak_crest_guard():
     """The book says the wavelength and wave speed stop moving once weak crests are kept: on the
-    committed stiff and σ runs of the study (figures/data/paper), going from the default
+    committed stiff and σ runs of the study's first earlier set (figures/data/nobend, among the
+    sets the book's table reads), going from the default
     fraction 0.05 to 0.02 of the largest |κ| moves neither by more than 1 % (measured: not at
     all on these 16 runs), while the first releases' 0.2 moves the wave speed of every one of
     them by more than 5 % (measured: 8–34 %)."""
     import _wave
     from lampreyib import kinematics as kin
 
-    items = _wave.stored_runs(roots=("paper",))
+    items = _wave.stored_runs(roots=("nobend",))
     if not items:
-        pytest.skip("no stored stiff or σ runs in figures/data/paper")
+        pytest.skip("no stored stiff or σ runs in figures/data/nobend")
     far = 0
     for _, c, d in items:
         t, X, L, w0, w1 = _wave.wave_input(d)

@@ -146,6 +146,12 @@ def test_markdown_with_two_sets():
     head, _, line = md.strip().splitlines()
     assert "| first | second |" in head and "| 0.25 | 0.125 |" in line and line.endswith("| n |")
     assert "| ours |" in R.markdown(rows).splitlines()[0]
+    # three sets: a column each, in order, and every set's note
+    three = [dict(rows[0], ours=0.5, note="m")]
+    head, _, line = R.markdown(rows, [two, three], names=("a", "b", "c")).strip().splitlines()
+    assert "| a | b | c |" in head and "| 0.25 | 0.125 | 0.5 |" in line and line.endswith("| n; m |")
+    with pytest.raises(ValueError, match="names"):
+        R.markdown(rows, [two, three], names=("a", "b"))
 
 
 def test_interval_speeds_and_separation_from_start(tmp_path):

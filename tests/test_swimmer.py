@@ -63,7 +63,9 @@ def test_spine_bending_enters_the_forces_and_the_time_step_check():
     from lampreyib.body import SpineBending
 
     cfg = small(t_end=0.3)
+    cfg.numerics.spine_bending_c = 0.0   # the profiles have it on: compare with none
     sw = Swimmer(cfg)
+    assert sw.bending is None
     for _ in range(600):
         sw.step()
     X, V = sw.ib.X.copy(), sw.ib.U.copy()
@@ -360,9 +362,13 @@ def test_advection_kappa_setting():
     assert SwimmerConfig.load(path).to_dict() == old
     assert store.config_hash(SwimmerConfig.load(path).to_dict()) == store.config_hash(old)
     # so does numerics.spine_bending_c at its default (0), and a non-zero one is written
-    assert "spine_bending_c" not in small().to_dict()["numerics"]
+    no_bend = small()
+    no_bend.numerics.spine_bending_c = 0.0
+    assert "spine_bending_c" not in no_bend.to_dict()["numerics"]
+    assert SwimmerConfig.from_dict(json.loads(json.dumps(no_bend.to_dict()))).numerics.spine_bending_c == 0.0
+    # the profiles have it on, and it is written
     with_bend = small()
-    with_bend.numerics.spine_bending_c = 0.01
+    assert with_bend.to_dict()["numerics"]["spine_bending_c"] == 0.01
     assert SwimmerConfig.from_dict(json.loads(json.dumps(with_bend.to_dict()))).numerics.spine_bending_c == 0.01
 
 
