@@ -69,20 +69,18 @@ STUDY68 = os.path.join(DATA, "paper")
 BEND68 = (os.path.join(DATA, "spine68"), os.path.join(DATA, "spine68B"))
 
 
-def bending68(codes=None):
-    """The study's codes on its own grid with the spine's bending: ({code: analyze()} of the
-    study's runs (figures/data/paper), {code: [analyze() of each further run]} from
-    figures/data/spine68 and spine68B); empty where none are stored. ``codes``: only those
-    (default: every code with a further run)."""
+def bending68():
+    """The study's codes on its own grid with the spine's bending, for every code with a further
+    run: ({code: analyze()} of the study's run (figures/data/paper), {code: [analyze() of each
+    further run]} from figures/data/spine68 and spine68B); empty where none are stored."""
     from lampreyib.analysis import analyze as _an
 
     more = {}
     for root in BEND68:
         for c, d in runs(root).items():
             more.setdefault(c, []).append(_an(d))
-    want = list(more) if codes is None else list(codes)
-    study = {c: _an(d) for c, d in runs(STUDY68).items() if c in want}
-    return study, {c: more[c] for c in want if c in more}
+    study = {c: _an(d) for c, d in runs(STUDY68).items() if c in more}
+    return study, {c: more[c] for c in more}
 
 
 def bending_pairs():
