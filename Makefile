@@ -31,5 +31,5 @@ bench: setup
 	$(BIN)/lampreyib bench muscle --json
 	$(BIN)/lampreyib bench fluid --json
 
-clean:
-	rm -rf build book/_build lampreyib/*.so ext/*.c
+clean:   # the C files Cython generates from ext/*.pyx, not the kernel sources ext/*_c.c
+	rm -rf build book/_build lampreyib/*.so $(patsubst %.pyx,%.c,$(wildcard ext/*.pyx))

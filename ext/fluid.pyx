@@ -14,6 +14,7 @@ spectral_solve the Helmholtz (CN) solve and the exact discrete (MAC) projection 
 """
 
 cdef extern from "fluid_c.h":
+    size_t fluid_rowbuf_size(int nx) nogil
     void fluid_explicit_rhs(int ny, int nx, const double *u, const double *v, double *nuh,
                             double *nvh, double *fu, double *fv, double *ru, double *rv, double *buf, double h, double dt, double nu,
                             double inv_rho, double c_new, double c_old, double ck, int has_force,
@@ -28,7 +29,7 @@ cdef extern from "fluid_c.h":
 
 def rowbuf_size(Py_ssize_t nx):
     """Length of the scratch buffer explicit_rhs needs."""
-    return 9 * (nx + 4)
+    return fluid_rowbuf_size(nx)
 
 
 def explicit_rhs(double[:, ::1] u, double[:, ::1] v,
@@ -51,7 +52,7 @@ def explicit_rhs(double[:, ::1] u, double[:, ::1] v,
     for a in (v, nu_hist, nv_hist, fu, fv, ru, rv):
         if a.shape[0] != ny or a.shape[1] != nx:
             raise ValueError("explicit_rhs: all arrays must have the shape of u")
-    if rowbuf.shape[0] < 9 * (nx + 4):
+    if <size_t>rowbuf.shape[0] < fluid_rowbuf_size(nx):
         raise ValueError("explicit_rhs: rowbuf too short")
     if ny < 2 or nx < 4:
         raise ValueError("explicit_rhs: grid too small")

@@ -24,14 +24,17 @@
  * next values upwind on either side): a (q0 + q1)/2 - ck a D, with D the upwind second
  * difference (qm - 2 q0 + q1 for a > 0, q0 - 2 q1 + q2 otherwise). Written with one select
  * instead of max(a, 0) and min(a, 0) (the same value, ~40% fewer operations; a = 0 gives 0
- * either way). */
-static inline __attribute__((always_inline)) double face(double a, double qm, double q0, double q1, double q2, double ck)
+ * either way). face4 returns 4 × that flux with the factors of 2 folded in,
+ * s (q0 + q1 − ck2 D) with s = 2a and ck2 = 2 ck: scalings by powers of two are exact, so it is
+ * 4 × the flux to the bit, with two multiplications fewer; the passes keep their fluxes ×4
+ * and scale the differences by 1/(4h). */
+static inline __attribute__((always_inline)) double face4(double s, double qm, double q0, double q1, double q2, double ck2)
 {
-    double c = 0.5 * (q0 + q1);
+    double t = q0 + q1;
     double cl = qm - 2.0 * q0 + q1;
     double cr = q0 - 2.0 * q1 + q2;
-    double d = a > 0.0 ? cl : cr;
-    return a * (c - ck * d);
+    double d = s > 0.0 ? cl : cr;
+    return s * (t - ck2 * d);
 }
 
 /* dst[0..nx+3] = src[nx-2], src[nx-1], src[0..nx-1], src[0], src[1] : index i -> dst[i+2] */
@@ -78,7 +81,7 @@ static inline __attribute__((always_inline)) void row_fused(ptrdiff_t nx, const 
                     const double *restrict urp2, const double *restrict vrm, const double *restrict vrp,
                     const double *restrict vrp2, const double *restrict FYL, const double *restrict GYL,
                     double *restrict FYH, double *restrict GYH, double *restrict nuhr, double *restrict nvhr,
-                    double ih, double idt, double hnu, double c_new, double c_old, double ck,
+                    double ih4, double idt, double hnu, double c_new, double c_old, double ck2,
                     double *restrict rur, double *restrict rvr, int64_t *umax, int64_t *vmax)
 {
     int64_t mu = *umax, mv = *vmax;
@@ -87,17 +90,17 @@ static inline __attribute__((always_inline)) void row_fused(ptrdiff_t nx, const 
         const double vm2 = V[i - 2], vm1 = V[i - 1], v0 = V[i], v1 = V[i + 1], v2 = V[i + 2];
         const double w0 = URM[i], w1 = URM[i + 1];
         /* u: x-faces at cell centres i-1/2, i+1/2; y-face at the corner (i, j+1) */
-        const double fxl = face(0.5 * (um1 + u0), um2, um1, u0, u1, ck);
-        const double fxr = face(0.5 * (u0 + u1), um1, u0, u1, u2, ck);
-        const double fyh = face(0.5 * (VP[i - 1] + VP[i]), w0, u0, urp[i], urp2[i], ck);
+        const double fxl = face4(um1 + u0, um2, um1, u0, u1, ck2);
+        const double fxr = face4(u0 + u1, um1, u0, u1, u2, ck2);
+        const double fyh = face4(VP[i - 1] + VP[i], w0, u0, urp[i], urp2[i], ck2);
         /* v: x-faces at the corners (i, j), (i+1, j); y-face at the cell centre (i, j+1/2) */
-        const double gx0 = face(0.5 * (w0 + u0), vm2, vm1, v0, v1, ck);
-        const double gx1 = face(0.5 * (w1 + u1), vm1, v0, v1, v2, ck);
-        const double gyh = face(0.5 * (v0 + vrp[i]), vrm[i], v0, vrp[i], vrp2[i], ck);
+        const double gx0 = face4(w0 + u0, vm2, vm1, v0, v1, ck2);
+        const double gx1 = face4(w1 + u1, vm1, v0, v1, v2, ck2);
+        const double gyh = face4(v0 + vrp[i], vrm[i], v0, vrp[i], vrp2[i], ck2);
         FYH[i] = fyh;
         GYH[i] = gyh;
-        const double nlu = (fxr - fxl + fyh - FYL[i]) * ih;
-        const double nlv = (gx1 - gx0 + gyh - GYL[i]) * ih;
+        const double nlu = (fxr - fxl + fyh - FYL[i]) * ih4;
+        const double nlv = (gx1 - gx0 + gyh - GYL[i]) * ih4;
         double lap = um1 + u1 + w0 + urp[i] - 4.0 * u0;
         rur[i] = u0 * idt + hnu * lap - (c_new * nlu + c_old * nuhr[i]);
         nuhr[i] = nlu;
@@ -111,6 +114,150 @@ static inline __attribute__((always_inline)) void row_fused(ptrdiff_t nx, const 
     *vmax = mv;
 }
 
+#if DISPATCH_AVX2
+#include <immintrin.h>
+
+/* face4 on four consecutive points (AVX2 + FMA), given the upwind second differences
+ * cl = qm − 2 q0 + q1 and cr = q0 − 2 q1 + q2 (computed by the caller, which reuses cl in the
+ * Laplacian). */
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vface4(__m256d s, __m256d t, __m256d cl, __m256d cr,
+                                                                           __m256d ck2)
+{
+    const __m256d d = _mm256_blendv_pd(cr, cl, _mm256_cmp_pd(s, _mm256_setzero_pd(), _CMP_GT_OQ));
+    return _mm256_mul_pd(s, _mm256_fnmadd_pd(ck2, d, t));
+}
+
+/* qm − 2 q0 + q1, as face4 computes it */
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vcurv(__m256d qm, __m256d q0, __m256d q1)
+{
+    return _mm256_add_pd(_mm256_fnmadd_pd(_mm256_set1_pd(2.0), q0, qm), q1);
+}
+
+/* [p3, c0, c1, c2]: the values of the four points to the left of c's, from the previous vector p */
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256d lane_shift(__m256d p, __m256d c)
+{
+    return _mm256_shuffle_pd(_mm256_permute2f128_pd(p, c, 0x21), c, 0x5);
+}
+
+/* max(m, bits of |q|) on four lanes (absmax_bits) */
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256i vabsmax_bits(__m256d q, __m256i m)
+{
+    const __m256i b = _mm256_and_si256(_mm256_castpd_si256(q), _mm256_set1_epi64x(INT64_MAX));
+    return _mm256_blendv_epi8(m, b, _mm256_cmpgt_epi64(b, m));
+}
+
+static inline __attribute__((always_inline, AVX2_TARGET)) int64_t row_absmax_bits(const double *q, ptrdiff_t n, int64_t m)
+{
+    __m256i acc = _mm256_set1_epi64x(m);
+    for (ptrdiff_t i = 0; i < n; i += 4)
+        acc = vabsmax_bits(_mm256_loadu_pd(q + i), acc);
+    int64_t l[4];
+    memcpy(l, &acc, sizeof l);
+    for (int k = 0; k < 4; k++)
+        m = l[k] > m ? l[k] : m;
+    return m;
+}
+
+/* row_fused on the first 4⌊n/4⌋ points, four at a time, with each x-face flux computed once:
+ * the flux through the left face of a point is the one through the right face of its left
+ * neighbour, moved over one lane from the vector before (the scalar loop computes both, which
+ * vectorises without lane moves but costs two of its six fluxes again). The upwind second
+ * differences of the u-flux through the right x-face and of both y-fluxes are the Laplacian's
+ * second differences, so the Laplacian is their sum; max|u|, max|v| are taken in a second
+ * loop over the row (in L1), which leaves the main loop registers enough for its constants
+ * (AVX2 has 16). Same arguments as row_fused; returns the number of points done (the caller
+ * does the rest). */
+__attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
+    ptrdiff_t n, const double *restrict U, const double *restrict V, const double *restrict VP,
+    const double *restrict URM, const double *restrict urp, const double *restrict urp2, const double *restrict vrm,
+    const double *restrict vrp, const double *restrict vrp2, const double *restrict FYL, const double *restrict GYL,
+    double *restrict FYH, double *restrict GYH, double *restrict nuhr, double *restrict nvhr, double ih4_,
+    double idt_, double hnu_, double c_new_, double c_old_, double ck2_, double *restrict rur,
+    double *restrict rvr, int64_t *umax, int64_t *vmax)
+{
+    const ptrdiff_t nv = n & ~(ptrdiff_t)3;
+    if (nv == 0)
+        return 0;
+    const __m256d ck2 = _mm256_set1_pd(ck2_), ih4 = _mm256_set1_pd(ih4_), idt = _mm256_set1_pd(idt_);
+    const __m256d hnu = _mm256_set1_pd(hnu_), c_new = _mm256_set1_pd(c_new_), c_old = _mm256_set1_pd(c_old_);
+    /* the right-face fluxes of points -4..-1 (only lane 3, point -1, is used) */
+    __m256d pfx, pgx;
+    {
+        const __m256d um2 = _mm256_loadu_pd(U - 2), um1 = _mm256_loadu_pd(U - 1), u0 = _mm256_loadu_pd(U);
+        const __m256d u1 = _mm256_loadu_pd(U + 1);
+        const __m256d vm2 = _mm256_loadu_pd(V - 2), vm1 = _mm256_loadu_pd(V - 1), v0 = _mm256_loadu_pd(V);
+        const __m256d v1 = _mm256_loadu_pd(V + 1), w0 = _mm256_loadu_pd(URM);
+        const __m256d t = _mm256_add_pd(um1, u0);
+        const __m256d fxl = vface4(t, t, vcurv(um2, um1, u0), vcurv(um1, u0, u1), ck2);
+        const __m256d gx0 = vface4(_mm256_add_pd(w0, u0), _mm256_add_pd(vm1, v0), vcurv(vm2, vm1, v0),
+                                   vcurv(vm1, v0, v1), ck2);
+        /* put the left-face fluxes of points 0..3 where lane_shift reads the previous vector */
+        pfx = _mm256_permute4x64_pd(fxl, 0x00);
+        pgx = _mm256_permute4x64_pd(gx0, 0x00);
+    }
+    for (ptrdiff_t i = 0; i < nv; i += 4) {
+        const __m256d um1 = _mm256_loadu_pd(U + i - 1), u0 = _mm256_loadu_pd(U + i);
+        const __m256d u1 = _mm256_loadu_pd(U + i + 1), u2 = _mm256_loadu_pd(U + i + 2);
+        const __m256d vm1 = _mm256_loadu_pd(V + i - 1), v0 = _mm256_loadu_pd(V + i);
+        const __m256d v1 = _mm256_loadu_pd(V + i + 1), v2 = _mm256_loadu_pd(V + i + 2);
+        const __m256d w0 = _mm256_loadu_pd(URM + i), up = _mm256_loadu_pd(urp + i);
+        const __m256d vm = _mm256_loadu_pd(vrm + i), vp = _mm256_loadu_pd(vrp + i);
+        /* u */
+        const __m256d dxu = vcurv(um1, u0, u1), dyu = vcurv(w0, u0, up);
+        const __m256d tu = _mm256_add_pd(u0, u1);
+        const __m256d fxr = vface4(tu, tu, dxu, vcurv(u0, u1, u2), ck2);
+        const __m256d fxl = lane_shift(pfx, fxr);
+        const __m256d fyh = vface4(_mm256_add_pd(_mm256_loadu_pd(VP + i - 1), _mm256_loadu_pd(VP + i)),
+                                   _mm256_add_pd(u0, up), dyu, vcurv(u0, up, _mm256_loadu_pd(urp2 + i)), ck2);
+        pfx = fxr;
+        _mm256_storeu_pd(FYH + i, fyh);
+        const __m256d nlu = _mm256_mul_pd(
+            _mm256_sub_pd(_mm256_add_pd(_mm256_sub_pd(fxr, fxl), fyh), _mm256_loadu_pd(FYL + i)), ih4);
+        const __m256d eu = _mm256_fmsub_pd(u0, idt, _mm256_mul_pd(c_old, _mm256_loadu_pd(nuhr + i)));
+        _mm256_storeu_pd(rur + i, _mm256_fnmadd_pd(c_new, nlu, _mm256_fmadd_pd(hnu, _mm256_add_pd(dxu, dyu), eu)));
+        _mm256_storeu_pd(nuhr + i, nlu);
+        /* v */
+        const __m256d dxv = vcurv(vm1, v0, v1), dyv = vcurv(vm, v0, vp);
+        const __m256d gx1 = vface4(_mm256_add_pd(_mm256_loadu_pd(URM + i + 1), u1), _mm256_add_pd(v0, v1), dxv,
+                                   vcurv(v0, v1, v2), ck2);
+        const __m256d gx0 = lane_shift(pgx, gx1);
+        const __m256d tv = _mm256_add_pd(v0, vp);
+        const __m256d gyh = vface4(tv, tv, dyv, vcurv(v0, vp, _mm256_loadu_pd(vrp2 + i)), ck2);
+        pgx = gx1;
+        _mm256_storeu_pd(GYH + i, gyh);
+        const __m256d nlv = _mm256_mul_pd(
+            _mm256_sub_pd(_mm256_add_pd(_mm256_sub_pd(gx1, gx0), gyh), _mm256_loadu_pd(GYL + i)), ih4);
+        const __m256d ev = _mm256_fmsub_pd(v0, idt, _mm256_mul_pd(c_old, _mm256_loadu_pd(nvhr + i)));
+        _mm256_storeu_pd(rvr + i, _mm256_fnmadd_pd(c_new, nlv, _mm256_fmadd_pd(hnu, _mm256_add_pd(dxv, dyv), ev)));
+        _mm256_storeu_pd(nvhr + i, nlv);
+    }
+    *umax = row_absmax_bits(U, nv, *umax);
+    *vmax = row_absmax_bits(V, nv, *vmax);
+    return nv;
+}
+#endif
+
+/* Where the pass's arrays lie in memory. A load whose address agrees in its low 12 bits with
+ * that of a store still in flight waits for it as if it were the same address ("4K
+ * aliasing"); with rows of 512 doubles (4096 bytes, the paper's grid) every row of an array
+ * has the same low bits, and arrays that start at the same offset in a page (as large
+ * allocations do) put each store right beside loads of the other arrays: the pass ran at
+ * 0.84–0.98 ms instead of 0.34 with all six arrays at one offset. So the flux rows lie at
+ * fixed offsets within a page (placed_row), and lampreyib.fluid places the velocity, history
+ * and right-hand-side arrays (fluid.PAGE_OFFSETS) so that no load stream runs less than 576
+ * bytes ahead of a store stream (dev/fluid/page_offsets.py found the layout and times it). */
+enum { ROW_OFFSET_FA = 3264, ROW_OFFSET_FB = 1792, ROW_OFFSET_GA = 3200, ROW_OFFSET_GB = 1792 };
+
+static inline size_t row_region(int nx) { return ((size_t)nx + 4 + 511) / 512 * 512 + 512; }
+
+/* the first point of region at or after it whose address is `off` bytes into a page */
+static inline double *placed_row(double *region, unsigned off)
+{
+    return region + (((uintptr_t)off - (uintptr_t)region) & 4095u) / sizeof(double);
+}
+
+size_t fluid_rowbuf_size(int nx) { return 4 * row_region(nx) + 4 * ((size_t)nx + 4); }
+
 static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int nx,
                         const double *restrict u, const double *restrict v,
                         double *nuh, double *nvh,
@@ -119,16 +266,18 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
                         double *restrict buf,
                         double h, double dt, double nu, double inv_rho,
                         double c_new, double c_old, double ck, int has_force, int zero_force,
-                        double *umax_out, double *vmax_out, int *finite_out)
+                        double *umax_out, double *vmax_out, int *finite_out, int vec)
 {
     const int P = nx + 4;
-    double *uj = buf;              /* the prologue's padded row; the edge columns' windows */
-    double *vj = buf + P;
-    double *vjp = buf + 2 * P;
-    double *umw = buf + 3 * P;     /* the periodic window of row j-1 of u */
-    double *fylo = buf + 5 * P, *fyhi = buf + 6 * P;
-    double *gylo = buf + 7 * P, *gyhi = buf + 8 * P;
-    const double ih = 1.0 / h, idt = 1.0 / dt, hnu = 0.5 * nu / (h * h);
+    const size_t R = row_region(nx);
+    double *fylo = placed_row(buf, ROW_OFFSET_FA), *fyhi = placed_row(buf + R, ROW_OFFSET_FB);
+    double *gylo = placed_row(buf + 2 * R, ROW_OFFSET_GA), *gyhi = placed_row(buf + 3 * R, ROW_OFFSET_GB);
+    double *uj = buf + 4 * R;      /* the prologue's padded row; the edge columns' windows */
+    double *vj = uj + P;
+    double *vjp = uj + 2 * P;
+    double *umw = uj + 3 * P;      /* the periodic window of row j-1 of u */
+    /* the fluxes are kept ×4 (face4): scaled back by ih4 = 1/(4h) */
+    const double ih4 = 0.25 / h, idt = 1.0 / dt, hnu = 0.5 * nu / (h * h), ck2 = 2.0 * ck;
     int64_t umax = 0, vmax = 0;
     ptrdiff_t i;
     int j;
@@ -141,10 +290,8 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
         const double *v0 = v, *v1 = v + (size_t)(1 % ny) * nx;
         pad_row(vj, v0, nx);
         for (i = 0; i < nx; i++) {
-            double b = 0.5 * (vj[i + 1] + vj[i + 2]);
-            fylo[i] = face(b, um2[i], um1[i], u0[i], u1[i], ck);
-            b = 0.5 * (vm1[i] + v0[i]);
-            gylo[i] = face(b, vm2[i], vm1[i], v0[i], v1[i], ck);
+            fylo[i] = face4(vj[i + 1] + vj[i + 2], um2[i], um1[i], u0[i], u1[i], ck2);
+            gylo[i] = face4(vm1[i] + v0[i], vm2[i], vm1[i], v0[i], v1[i], ck2);
         }
     }
     for (j = 0; j < ny; j++) {
@@ -181,9 +328,19 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
                 VP = vjp + 2;
                 URM = umw + 2;
             }
-            row_fused(n, U, V, VP, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0, fylo + i0,
-                      gylo + i0, fyhi + i0, gyhi + i0, nuhr + i0, nvhr + i0, ih, idt, hnu, c_new, c_old, ck,
-                      rur + i0, rvr + i0, &umax, &vmax);
+            ptrdiff_t done = 0;
+#if DISPATCH_AVX2
+            if (vec && part == 0)
+                done = row_fused_avx2(n, U, V, VP, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0,
+                                      fylo + i0, gylo + i0, fyhi + i0, gyhi + i0, nuhr + i0, nvhr + i0, ih4, idt,
+                                      hnu, c_new, c_old, ck2, rur + i0, rvr + i0, &umax, &vmax);
+#else
+            (void)vec;
+#endif
+            const ptrdiff_t a = i0 + done;
+            row_fused(n - done, U + done, V + done, VP + done, URM + done, urp + a, urp2 + a, vrm + a, vrp + a,
+                      vrp2 + a, fylo + a, gylo + a, fyhi + a, gyhi + a, nuhr + a, nvhr + a, ih4, idt, hnu, c_new,
+                      c_old, ck2, rur + a, rvr + a, &umax, &vmax);
         }
         if (has_force) {
             double *fur = fu + (size_t)j * nx, *fvr = fv + (size_t)j * nx;
@@ -247,11 +404,11 @@ void fluid_spectral_solve(int ny, int nk, double *restrict uh, double *restrict 
     has_force, zero_force, umax_out, vmax_out, finite_out
 
 
-__attribute__((noinline)) static void explicit_rhs_default(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
+__attribute__((noinline)) static void explicit_rhs_default(RHS_ARGS) { explicit_rhs_body(RHS_CALL, 0); }
 
 #if DISPATCH_AVX2
-__attribute__((AVX2_TARGET, noinline)) static void explicit_rhs_avx2(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
-__attribute__((AVX512_TARGET, noinline)) static void explicit_rhs_avx512(RHS_ARGS) { explicit_rhs_body(RHS_CALL); }
+__attribute__((AVX2_TARGET, noinline)) static void explicit_rhs_avx2(RHS_ARGS) { explicit_rhs_body(RHS_CALL, 1); }
+__attribute__((AVX512_TARGET, noinline)) static void explicit_rhs_avx512(RHS_ARGS) { explicit_rhs_body(RHS_CALL, 1); }
 #endif
 
 void fluid_explicit_rhs(RHS_ARGS)

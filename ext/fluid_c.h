@@ -10,4 +10,6 @@ void fluid_spectral_factors(int ny, int nk, const double *ax, const double *ay, 
                             double hnu, double *S, double *Q);
 void fluid_spectral_solve_cached(int ny, int nk, double *uh, double *vh, const double *ax,
                                  const double *ay, const double *S, const double *Q);
+#include <stddef.h>
+size_t fluid_rowbuf_size(int nx);
 #endif

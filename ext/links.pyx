@@ -9,7 +9,7 @@ Force on a:  (K (L − R)⁺ + T) n  (the ⁺ only for tension-only links, kind 
 opposite. A link of zero length exerts no force (its direction is undefined).
 Target point: force on its node K_t (P − X_node).
 """
-from libc.math cimport sqrt
+from libc.math cimport sqrt, fabs
 
 
 def link_forces(const double[:, ::1] X, const Py_ssize_t[::1] ia, const Py_ssize_t[::1] ib,
@@ -84,3 +84,29 @@ def link_rates(const double[:, ::1] X, const double[:, ::1] V, const Py_ssize_t[
                 out[m] = (dx * (V[b, 0] - V[a, 0]) + dy * (V[b, 1] - V[a, 1])) / L
             else:
                 out[m] = 0.0
+
+
+def max_strain(const double[:, ::1] X, const Py_ssize_t[::1] ia, const Py_ssize_t[::1] ib,
+               const double[::1] R):
+    """(k, s): the link k of largest |strain| s = (|X_b − X_a| − R)/R among those with R > 0
+    (k = −1, s = 0 if none). A NaN strain counts as the largest (the first one found)."""
+    cdef Py_ssize_t m, a, b, M = ia.shape[0], k = -1
+    cdef double dx, dy, s, w = -1.0, sk = 0.0
+    with nogil:
+        for m in range(M):
+            if not R[m] > 0.0:
+                continue
+            a = ia[m]
+            b = ib[m]
+            dx = X[b, 0] - X[a, 0]
+            dy = X[b, 1] - X[a, 1]
+            s = (sqrt(dx * dx + dy * dy) - R[m]) / R[m]
+            if s != s:
+                k = m
+                sk = s
+                break
+            if fabs(s) > w:
+                w = fabs(s)
+                k = m
+                sk = s
+    return k, sk

@@ -69,18 +69,18 @@ STUDY68 = os.path.join(DATA, "paper")
 BEND68 = (os.path.join(DATA, "spine68"), os.path.join(DATA, "spine68B"))
 
 
-def bending68():
-    """The study's codes on its own grid with the spine's bending, for every code with a further
-    run: ({code: analyze()} of the study's run (figures/data/paper), {code: [analyze() of each
-    further run]} from figures/data/spine68 and spine68B); empty where none are stored."""
+def further68():
+    """The further runs of the study's codes on its own grid with the spine's bending (besides the
+    study's own run, figures/data/paper): {code: [(run folder, analyze() dict), ...]} from
+    figures/data/spine68 then spine68B; empty where none are stored. The chapters set them beside
+    the study's analyses they already hold."""
     from lampreyib.analysis import analyze as _an
 
     more = {}
     for root in BEND68:
         for c, d in runs(root).items():
-            more.setdefault(c, []).append(_an(d))
-    study = {c: _an(d) for c, d in runs(STUDY68).items() if c in more}
-    return study, {c: more[c] for c in more}
+            more.setdefault(c, []).append((d, _an(d)))
+    return more
 
 
 def bending_pairs():
@@ -141,7 +141,9 @@ def main():
     from lampreyib.reproduction import analyze_all
 
     res137, rs = analyze()
-    b68, b68more = bending68()
+    f68 = further68()
+    b68more = {c: [a for _, a in fs] for c, fs in f68.items()}
+    b68 = analyze_all(STUDY68, codes=sorted(f68))[0]
     sets = [analyze_all(os.path.join(DATA, d), codes=sorted(set(res137) | set(b68)))[0] for d in ("nobend", "nobendB")]
     print(f"{len(res137)} codes on L/137: {', '.join(res137)}")
     print(f"{'code':6s} " + " ".join(f"{m + ' 68a':>10s} {m + ' 68b':>10s} {m + ' 137':>10s}" for m in METRICS))

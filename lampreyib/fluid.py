@@ -237,6 +237,36 @@ def fringe_force(grid, rho, x0, x1, sigma, U=1.0, V=0.0, ramp=None):
 
 
 # ----------------------------------------------------------------------------------------
+# where the step's arrays lie in memory
+# ----------------------------------------------------------------------------------------
+
+#: Offset (bytes) within a 4096-byte page at which each of the step's arrays starts. On the
+#: paper's grid a row is 512 doubles, exactly a page, so every row of an array has the same low
+#: address bits; a load that agrees in those bits with a store still in flight waits as if it
+#: depended on it ("4K aliasing"). With every array at the same offset (as large allocations
+#: come) the compiled explicit pass took 0.84–0.98 ms instead of 0.34 on that grid. With these
+#: offsets, and the pass's flux rows at theirs (ext/fluid_c.c, ROW_OFFSET_*), no array the pass
+#: reads runs less than 576 bytes (mod 4096) ahead of one it writes: the layout
+#: ``dev/fluid/page_offsets.py`` found by a search, and times.
+PAGE_OFFSETS = {"u": 0, "v": 1728, "nu_old": 896, "nv_old": 2368, "ru": 2624, "rv": 64}
+
+
+def placed(shape, offset, fill=None):
+    """A float64 C-ordered array of `shape` whose data starts `offset` bytes into a 4096-byte
+    page (`offset` a multiple of 64, so also aligned for SIMD and FFTW); zeroed if `fill` is
+    None, else a copy of `fill`."""
+    n = int(np.prod(shape))
+    raw = np.empty(n + 4096 // 8, dtype=np.float64)
+    k = ((int(offset) - raw.ctypes.data) % 4096) // 8
+    a = raw[k:k + n].reshape(shape)
+    if fill is None:
+        a[...] = 0.0
+    else:
+        a[...] = fill
+    return a
+
+
+# ----------------------------------------------------------------------------------------
 # FFT backends: the four transforms of a step
 # ----------------------------------------------------------------------------------------
 
@@ -268,8 +298,8 @@ class SciPyFFT:
     def __init__(self, grid):
         self.nx = grid.nx
 
-    def empty(self, shape):
-        return np.zeros(shape)
+    def empty(self, shape, offset=0):
+        return placed(shape, offset)
 
     def forward(self, ru, rv):
         return sfft.rfft2(ru, workers=1), sfft.rfft2(rv, workers=1)
@@ -371,11 +401,10 @@ class FFTWTransforms:
                 tmp.write_bytes(self.wisdom)
                 os.replace(tmp, path)
 
-    def empty(self, shape):
-        """A zeroed real array aligned for the plans (the right-hand-side buffers)."""
-        a = _pyfftw.empty_aligned(shape, dtype="float64")
-        a[...] = 0.0
-        return a
+    def empty(self, shape, offset=0):
+        """A zeroed real array aligned for the plans (the right-hand-side buffers), starting
+        `offset` bytes into a page (:data:`PAGE_OFFSETS`)."""
+        return placed(shape, offset)
 
     def forward(self, ru, rv):
         """Transforms of ru, rv (aligned (ny, nx) arrays, left intact) into the two internal
@@ -392,10 +421,12 @@ class FFTWTransforms:
         """Unnormalised inverse transforms of uh, vh (consumed) as new aligned arrays."""
         out = []
         iy, ix = self._iy, self._ix
-        for h in (uh, vh):
+        for h, off in ((uh, PAGE_OFFSETS["u"]), (vh, PAGE_OFFSETS["v"])):
             iy.update_arrays(h, h)
             iy.execute()
-            o = _pyfftw.empty_aligned((self.ny, self.nx), dtype="float64")
+            o = np.empty((self.ny * self.nx + 512,))   # placed at its PAGE_OFFSETS entry
+            k = ((off - o.ctypes.data) % 4096) // 8
+            o = o[k:k + self.ny * self.nx].reshape(self.ny, self.nx)
             ix.update_arrays(h, o)
             ix.execute()
             out.append(o)
@@ -453,13 +484,13 @@ class FluidSolver:
         self.ck = (1.0 - self.kappa) / 4.0
         self.backend = backend
         shp = grid.shape
-        self.u = np.zeros(shp)
-        self.v = np.zeros(shp)
-        self.nu_old = np.zeros(shp)
-        self.nv_old = np.zeros(shp)
+        self.u = placed(shp, PAGE_OFFSETS["u"])
+        self.v = placed(shp, PAGE_OFFSETS["v"])
+        self.nu_old = placed(shp, PAGE_OFFSETS["nu_old"])
+        self.nv_old = placed(shp, PAGE_OFFSETS["nv_old"])
         self.fft = make_fft(grid, "scipy" if backend == "numpy" else fft)
-        self._ru = self.fft.empty(shp)
-        self._rv = self.fft.empty(shp)
+        self._ru = self.fft.empty(shp, PAGE_OFFSETS["ru"])
+        self._rv = self.fft.empty(shp, PAGE_OFFSETS["rv"])
         self._rowbuf = np.zeros(_fluid.rowbuf_size(grid.nx) if _fluid is not None else 0)  # the compiled pass's scratch
         self._factors_dt = None  # dt of the cached spectral factors
         self.dt_old = 0.0  # 0: no previous advection term (first step is forward Euler)
@@ -473,8 +504,8 @@ class FluidSolver:
     def set_velocity(self, u, v):
         """Set the velocity (copied). It is not projected; pass a divergence-free field (see
         :meth:`project`). Resets the AB2 history."""
-        self.u = np.array(u, dtype=float, copy=True).reshape(self.grid.shape)
-        self.v = np.array(v, dtype=float, copy=True).reshape(self.grid.shape)
+        self.u = placed(self.grid.shape, PAGE_OFFSETS["u"], np.asarray(u, dtype=float).reshape(self.grid.shape))
+        self.v = placed(self.grid.shape, PAGE_OFFSETS["v"], np.asarray(v, dtype=float).reshape(self.grid.shape))
         self.dt_old = 0.0
 
     def project(self):
@@ -512,7 +543,7 @@ class FluidSolver:
             raise LampreyError(f"saved fluid state has (rho, mu, kappa) = {tuple(p)}, this solver "
                                f"{(self.rho, self.mu, self.kappa)}")
         for k in ("u", "v", "nu_old", "nv_old"):
-            setattr(self, k, np.array(d[k], dtype=float, copy=True).reshape(self.grid.shape))
+            setattr(self, k, placed(self.grid.shape, PAGE_OFFSETS[k], np.asarray(d[k], dtype=float).reshape(self.grid.shape)))
         if self.fft.name == "fftw" and "fft_wisdom" in d and str(np.asarray(d.get("fft", ""))) == "fftw":
             w = np.asarray(d["fft_wisdom"], dtype=np.uint8).tobytes()
             if w and w != self.fft.wisdom:

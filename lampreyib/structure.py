@@ -417,17 +417,25 @@ class Structure:
         if self.n_links == 0:
             return None
         X = np.ascontiguousarray(X, dtype=np.float64)
-        L = self.link_lengths(X)
         R = self.link_R
-        ok = R > 0
-        strain = L - R  # (L − R)/R where R > 0, else 0
-        np.divide(strain, R, out=strain, where=ok)
-        strain[~ok] = 0.0
-        k = int(np.argmax(np.abs(strain)))
-        if abs(strain[k]) <= max_strain:
-            return None
-        return (f"link {k} (nodes {int(self.link_a[k])}-{int(self.link_b[k])}) has strain {strain[k]:+.4g} "
-                f"(length {L[k]:.6g}, rest length {R[k]:.6g}), beyond the limit {max_strain:g}")
+        if _links is not None:   # one pass, no temporaries (the integrator calls this every few steps)
+            k, s = _links.max_strain(X, self.link_a, self.link_b, R)
+            if k < 0 or abs(s) <= max_strain:
+                return None
+            L = float(np.hypot(*(X[self.link_b[k]] - X[self.link_a[k]])))
+        else:
+            L = self.link_lengths(X)
+            ok = R > 0
+            strain = L - R  # (L − R)/R where R > 0, else 0
+            np.divide(strain, R, out=strain, where=ok)
+            strain[~ok] = 0.0
+            k = int(np.argmax(np.abs(strain)))
+            s = strain[k]
+            if abs(s) <= max_strain:
+                return None
+            L = L[k]
+        return (f"link {k} (nodes {int(self.link_a[k])}-{int(self.link_b[k])}) has strain {s:+.4g} "
+                f"(length {L:.6g}, rest length {R[k]:.6g}), beyond the limit {max_strain:g}")
 
     # -- checkpoints ---------------------------------------------------------------------
     def state(self):

@@ -137,10 +137,12 @@ def test_cython_equals_numpy_reference():
     assert np.abs(s1.nu_old - s2.nu_old).max() < 1e-12 * np.abs(s2.nu_old).max()
 
 
-@pytest.mark.parametrize("nx,ny", [(24, 20), (4, 4), (5, 4), (7, 6), (9, 5)])
+@pytest.mark.parametrize("nx,ny", [(24, 20), (4, 4), (5, 4), (7, 6), (9, 5), (37, 9), (64, 8), (131, 6)])
 def test_kernels_individually_match_reference(nx, ny):
     # (4, 4) .. (9, 5): the compiled pass treats columns 0, 1, nx−2, nx−1 apart from the rest;
-    # grids this narrow make those edge ranges meet or overlap
+    # grids this narrow make those edge ranges meet or overlap. (37, 9) .. (131, 6): the AVX2
+    # interior loop (four columns at a time, each x-face flux moved over from the vector before)
+    # with 0 to 3 columns left over for the scalar loop
     g = Grid(nx, ny, 0.3)
     rng = np.random.default_rng(7)
     u, v, nuo, nvo, fu, fv = (rng.standard_normal(g.shape) for _ in range(6))
@@ -198,6 +200,38 @@ def test_state_restore_is_exact():
     assert np.array_equal(s.u, s2.u) and np.array_equal(s.v, s2.v) and s.t == s2.t
     with pytest.raises(LampreyError, match="grid"):
         FluidSolver(Grid(16, 32, 1 / 32)).load_state(saved)
+
+
+@pytest.mark.parametrize("fft", ["scipy", "fftw"])
+def test_step_arrays_stay_at_their_page_offsets(fft):
+    # the arrays the explicit pass reads and writes are placed apart within a page
+    # (fluid.PAGE_OFFSETS, against 4K aliasing): after steps and after a restore, with the
+    # values unchanged by the placement
+    if fft == "fftw" and not fluid.fftw_available():
+        pytest.skip("pyFFTW not installed")
+    g = Grid(64, 16, 0.1)
+    r, _ = random_state(g, seed=4)
+    s = FluidSolver(g, fft=fft)
+    s.set_velocity(r.u, r.v)
+    names = ("u", "v", "nu_old", "nv_old")
+
+    def offsets():
+        arrs = [getattr(s, k) for k in names] + [s._ru, s._rv]
+        return [a.ctypes.data % 4096 for a in arrs]
+
+    want = [fluid.PAGE_OFFSETS[k] for k in names] + [fluid.PAGE_OFFSETS["ru"], fluid.PAGE_OFFSETS["rv"]]
+    for _ in range(3):
+        s.step(0.01)
+    got = offsets()
+    if fft == "scipy":   # scipy.fft returns new arrays of its own for u, v
+        got, want = got[2:], want[2:]
+    assert got == want
+    saved = s.state_dict()
+    s.load_state(saved)
+    assert all(np.array_equal(getattr(s, k), saved[k]) for k in names)
+    assert [getattr(s, k).ctypes.data % 4096 for k in ("nu_old", "nv_old")] == want[-4:-2]
+    a = fluid.placed((5, 7), 1728, np.arange(35.0).reshape(5, 7))
+    assert a.ctypes.data % 4096 == 1728 and a.flags.c_contiguous and np.array_equal(a, np.arange(35.0).reshape(5, 7))
 
 
 def test_mean_momentum_follows_the_net_force():

@@ -130,13 +130,33 @@ def test_sigkill_then_resume(tmp_path, n_chunks, extra):
 
 
 def test_corrupted_checkpoint_refused(tmp_path):
+    # one flipped byte in the data of a stored array (the fluid's velocity, the node positions,
+    # the checksum itself), or a truncated file, is refused. (A byte of a zip header that the
+    # reader does not use, such as the "version needed" field, changes nothing that is read,
+    # so the test flips bytes inside the arrays' data, found from the archive's directory.)
+    import zipfile
+
     run(tmp_path / "c", stop=10)
     ck = tmp_path / "c" / store.CHECKPOINT_FILE
-    data = bytearray(ck.read_bytes())
-    data[len(data) // 2] ^= 0xFF
-    ck.write_bytes(bytes(data))
+    good = ck.read_bytes()
+    with zipfile.ZipFile(ck) as z:
+        infos = {i.filename: i for i in z.infolist()}
+    for name in ("model__fluid_u.npy", "model__X.npy", "checksum.npy"):
+        i = infos[name]
+        # the member's data start after its local header (30 bytes, the name, the extra field)
+        n, e = int.from_bytes(good[i.header_offset + 26:i.header_offset + 28], "little"), \
+            int.from_bytes(good[i.header_offset + 28:i.header_offset + 30], "little")
+        start = i.header_offset + 30 + n + e
+        data = bytearray(good)
+        data[start + i.file_size - 3] ^= 0xFF     # inside the array's values, past the .npy header
+        ck.write_bytes(bytes(data))
+        with pytest.raises(LampreyError, match="corrupted"):
+            run(tmp_path / "c", resume=True)
+    ck.write_bytes(good[: len(good) // 2])
     with pytest.raises(LampreyError, match="corrupted"):
         run(tmp_path / "c", resume=True)
+    ck.write_bytes(good)
+    run(tmp_path / "c", resume=True)   # the intact checkpoint resumes
 
 
 def test_mismatched_configuration_refused(tmp_path):

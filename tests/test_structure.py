@@ -192,6 +192,31 @@ def test_check_strain_and_positions():
         s.link_lengths(Xn)
 
 
+def test_compiled_strain_check_matches_the_reference():
+    # the compiled one-pass check (lampreyib._links.max_strain) against link_strains: the same
+    # worst link and strain, links of zero rest length skipped, compressed links included
+    pytest.importorskip("lampreyib._links")
+    from lampreyib import _links
+
+    rng = np.random.default_rng(3)
+    X0 = rng.uniform(0.0, 5.0, (60, 2))
+    s = Structure(X0)
+    a = rng.integers(0, 60, 300)
+    b = (a + rng.integers(1, 59, 300)) % 60
+    s.add_links(a, b, 2.0)
+    s.link_R[::7] = 0.0   # zero rest length: not checked
+    X = X0 + rng.normal(0.0, 0.3, X0.shape)
+    ref = s.link_strains(X)
+    k, v = _links.max_strain(X, s.link_a, s.link_b, s.link_R)
+    kr = int(np.nanargmax(np.abs(ref)))
+    assert k == kr and abs(v - ref[kr]) < 1e-14 * abs(ref[kr])
+    X[:, :] = X0
+    X[s.link_b[5]] = X[s.link_a[5]]   # a link squeezed to zero length: strain −1
+    k, v = _links.max_strain(X, s.link_a, s.link_b, s.link_R)
+    assert v <= -1.0 + 1e-12 or abs(v) >= 1.0
+    assert "has strain" in s.check_strain(X, 0.99)
+
+
 def test_bad_input():
     s = Structure(np.zeros((4, 2)) + np.arange(4)[:, None])
     with pytest.raises(LampreyError, match=r"X has shape \(4, 3\); expected \(N, 2\)"):
