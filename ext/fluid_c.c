@@ -158,6 +158,20 @@ static inline __attribute__((always_inline, AVX2_TARGET)) int64_t row_absmax_bit
     return m;
 }
 
+/* The rest of one component at four points, from its fluxes (×4: through the right and left
+ * x-faces, the upper y-face; the lower y-face's from the row before at fyl), its value q0 and
+ * Laplacian sum lap: N = (fr − fl + fyh − fyl)/(4h) into the history nh (whose old N it reads
+ * first) and r = q0/dt + (ν/2) lap/h² − c_new N − c_old N_old into r. */
+static inline __attribute__((always_inline, AVX2_TARGET)) void vfinish(
+    __m256d fr, __m256d fl, __m256d fyh, const double *fyl, __m256d q0, __m256d lap, double *nh, double *r,
+    __m256d ih4, __m256d idt, __m256d hnu, __m256d c_new, __m256d c_old)
+{
+    const __m256d nl = _mm256_mul_pd(_mm256_sub_pd(_mm256_add_pd(_mm256_sub_pd(fr, fl), fyh), _mm256_loadu_pd(fyl)), ih4);
+    const __m256d e = _mm256_fmsub_pd(q0, idt, _mm256_mul_pd(c_old, _mm256_loadu_pd(nh)));
+    _mm256_storeu_pd(r, _mm256_fnmadd_pd(c_new, nl, _mm256_fmadd_pd(hnu, lap, e)));
+    _mm256_storeu_pd(nh, nl);
+}
+
 /* row_fused on the first 4⌊n/4⌋ points, four at a time, with each x-face flux computed once:
  * the flux through the left face of a point is the one through the right face of its left
  * neighbour, moved over one lane from the vector before (the scalar loop computes both, which
@@ -211,11 +225,7 @@ __attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
                                    _mm256_add_pd(u0, up), dyu, vcurv(u0, up, _mm256_loadu_pd(urp2 + i)), ck2);
         pfx = fxr;
         _mm256_storeu_pd(FYH + i, fyh);
-        const __m256d nlu = _mm256_mul_pd(
-            _mm256_sub_pd(_mm256_add_pd(_mm256_sub_pd(fxr, fxl), fyh), _mm256_loadu_pd(FYL + i)), ih4);
-        const __m256d eu = _mm256_fmsub_pd(u0, idt, _mm256_mul_pd(c_old, _mm256_loadu_pd(nuhr + i)));
-        _mm256_storeu_pd(rur + i, _mm256_fnmadd_pd(c_new, nlu, _mm256_fmadd_pd(hnu, _mm256_add_pd(dxu, dyu), eu)));
-        _mm256_storeu_pd(nuhr + i, nlu);
+        vfinish(fxr, fxl, fyh, FYL + i, u0, _mm256_add_pd(dxu, dyu), nuhr + i, rur + i, ih4, idt, hnu, c_new, c_old);
         /* v */
         const __m256d dxv = vcurv(vm1, v0, v1), dyv = vcurv(vm, v0, vp);
         const __m256d gx1 = vface4(_mm256_add_pd(_mm256_loadu_pd(URM + i + 1), u1), _mm256_add_pd(v0, v1), dxv,
@@ -225,11 +235,7 @@ __attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
         const __m256d gyh = vface4(tv, tv, dyv, vcurv(v0, vp, _mm256_loadu_pd(vrp2 + i)), ck2);
         pgx = gx1;
         _mm256_storeu_pd(GYH + i, gyh);
-        const __m256d nlv = _mm256_mul_pd(
-            _mm256_sub_pd(_mm256_add_pd(_mm256_sub_pd(gx1, gx0), gyh), _mm256_loadu_pd(GYL + i)), ih4);
-        const __m256d ev = _mm256_fmsub_pd(v0, idt, _mm256_mul_pd(c_old, _mm256_loadu_pd(nvhr + i)));
-        _mm256_storeu_pd(rvr + i, _mm256_fnmadd_pd(c_new, nlv, _mm256_fmadd_pd(hnu, _mm256_add_pd(dxv, dyv), ev)));
-        _mm256_storeu_pd(nvhr + i, nlv);
+        vfinish(gx1, gx0, gyh, GYL + i, v0, _mm256_add_pd(dxv, dyv), nvhr + i, rvr + i, ih4, idt, hnu, c_new, c_old);
     }
     *umax = row_absmax_bits(U, nv, *umax);
     *vmax = row_absmax_bits(V, nv, *vmax);
