@@ -194,7 +194,8 @@ __attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
         return 0;
     const __m256d ck2 = _mm256_set1_pd(ck2_), ih4 = _mm256_set1_pd(ih4_), idt = _mm256_set1_pd(idt_);
     const __m256d hnu = _mm256_set1_pd(hnu_), c_new = _mm256_set1_pd(c_new_), c_old = _mm256_set1_pd(c_old_);
-    /* the right-face fluxes of points -4..-1 (only lane 3, point -1, is used) */
+    /* pfx, pgx: the "vector before" point 0 as lane_shift reads it; only its lane 3 is used, the
+     * flux through the left x-face of point 0 */
     __m256d pfx, pgx;
     {
         const __m256d um2 = _mm256_loadu_pd(U - 2), um1 = _mm256_loadu_pd(U - 1), u0 = _mm256_loadu_pd(U);
@@ -205,7 +206,6 @@ __attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
         const __m256d fxl = vface4(t, t, vcurv(um2, um1, u0), vcurv(um1, u0, u1), ck2);
         const __m256d gx0 = vface4(_mm256_add_pd(w0, u0), _mm256_add_pd(vm1, v0), vcurv(vm2, vm1, v0),
                                    vcurv(vm1, v0, v1), ck2);
-        /* put the left-face fluxes of points 0..3 where lane_shift reads the previous vector */
         pfx = _mm256_permute4x64_pd(fxl, 0x00);
         pgx = _mm256_permute4x64_pd(gx0, 0x00);
     }

@@ -1,5 +1,6 @@
 #ifndef LAMPREYIB_FLUID_C_H
 #define LAMPREYIB_FLUID_C_H
+#include <stddef.h>
 void fluid_explicit_rhs(int ny, int nx, const double *u, const double *v, double *nuh,
                         double *nvh, double *fu, double *fv, double *ru, double *rv, double *buf, double h, double dt, double nu,
                         double inv_rho, double c_new, double c_old, double ck, int has_force,
@@ -10,6 +11,5 @@ void fluid_spectral_factors(int ny, int nk, const double *ax, const double *ay, 
                             double hnu, double *S, double *Q);
 void fluid_spectral_solve_cached(int ny, int nk, double *uh, double *vh, const double *ax,
                                  const double *ay, const double *S, const double *Q);
-#include <stddef.h>
 size_t fluid_rowbuf_size(int nx);
 #endif

@@ -83,6 +83,14 @@ def further68():
     return more
 
 
+def u_spread(study, further):
+    """{code: the largest over the smallest U of the code's runs}: the study's run (``study``,
+    {code: analyze()}) and its further runs (``further``, as :func:`further68` returns), for the
+    codes that have both."""
+    return {c: max(u) / min(u) for c, fs in further.items() if c in study
+            for u in [[study[c]["U_Ls"]] + [a["U_Ls"] for _, a in fs]]}
+
+
 def bending_pairs():
     """{code: (analyze() without, analyze() with the spine's bending)} for every code stored in
     figures/data/spine137, and {code: (folder, folder)}; "without" is the run of

@@ -251,18 +251,19 @@ def fringe_force(grid, rho, x0, x1, sigma, U=1.0, V=0.0, ramp=None):
 PAGE_OFFSETS = {"u": 0, "v": 1728, "nu_old": 896, "nv_old": 2368, "ru": 2624, "rv": 64}
 
 
-def placed(shape, offset, fill=None):
-    """A float64 C-ordered array of `shape` whose data starts `offset` bytes into a 4096-byte
-    page (`offset` a multiple of 64, so also aligned for SIMD and FFTW); zeroed if `fill` is
-    None, else a copy of `fill`."""
+def placed_empty(shape, offset):
+    """An uninitialised float64 C-ordered array of `shape` whose data starts `offset` bytes into
+    a 4096-byte page (`offset` a multiple of 64, so also aligned for SIMD and FFTW)."""
     n = int(np.prod(shape))
     raw = np.empty(n + 4096 // 8, dtype=np.float64)
     k = ((int(offset) - raw.ctypes.data) % 4096) // 8
-    a = raw[k:k + n].reshape(shape)
-    if fill is None:
-        a[...] = 0.0
-    else:
-        a[...] = fill
+    return raw[k:k + n].reshape(shape)
+
+
+def placed(shape, offset, fill=None):
+    """:func:`placed_empty`, zeroed if `fill` is None, else a copy of `fill`."""
+    a = placed_empty(shape, offset)
+    a[...] = 0.0 if fill is None else fill
     return a
 
 
@@ -424,9 +425,7 @@ class FFTWTransforms:
         for h, off in ((uh, PAGE_OFFSETS["u"]), (vh, PAGE_OFFSETS["v"])):
             iy.update_arrays(h, h)
             iy.execute()
-            o = np.empty((self.ny * self.nx + 512,))   # placed at its PAGE_OFFSETS entry
-            k = ((off - o.ctypes.data) % 4096) // 8
-            o = o[k:k + self.ny * self.nx].reshape(self.ny, self.nx)
+            o = placed_empty((self.ny, self.nx), off)
             ix.update_arrays(h, o)
             ix.execute()
             out.append(o)

@@ -214,22 +214,16 @@ def test_step_arrays_stay_at_their_page_offsets(fft):
     s = FluidSolver(g, fft=fft)
     s.set_velocity(r.u, r.v)
     names = ("u", "v", "nu_old", "nv_old")
-
-    def offsets():
-        arrs = [getattr(s, k) for k in names] + [s._ru, s._rv]
-        return [a.ctypes.data % 4096 for a in arrs]
-
-    want = [fluid.PAGE_OFFSETS[k] for k in names] + [fluid.PAGE_OFFSETS["ru"], fluid.PAGE_OFFSETS["rv"]]
+    # scipy.fft returns new arrays of its own for u, v
+    checked = ("nu_old", "nv_old", "ru", "rv") if fft == "scipy" else names + ("ru", "rv")
+    offset = lambda k: getattr(s, "_" + k if k in ("ru", "rv") else k).ctypes.data % 4096  # noqa: E731
     for _ in range(3):
         s.step(0.01)
-    got = offsets()
-    if fft == "scipy":   # scipy.fft returns new arrays of its own for u, v
-        got, want = got[2:], want[2:]
-    assert got == want
+    assert {k: offset(k) for k in checked} == {k: fluid.PAGE_OFFSETS[k] for k in checked}
     saved = s.state_dict()
     s.load_state(saved)
     assert all(np.array_equal(getattr(s, k), saved[k]) for k in names)
-    assert [getattr(s, k).ctypes.data % 4096 for k in ("nu_old", "nv_old")] == want[-4:-2]
+    assert {k: offset(k) for k in names} == {k: fluid.PAGE_OFFSETS[k] for k in names}
     a = fluid.placed((5, 7), 1728, np.arange(35.0).reshape(5, 7))
     assert a.ctypes.data % 4096 == 1728 and a.flags.c_contiguous and np.array_equal(a, np.arange(35.0).reshape(5, 7))
 
