@@ -11,6 +11,9 @@ table beside the same codes on the study's grid (both sets).
 The spine's node-scale bending (``numerics.spine_bending_c`` = 0.01, lampreyib.body.SpineBending):
 the same configuration with that entry (dev/swimming/sweep_nx1024_cbs.json), for some codes, stored
 compact in figures/data/spine137/CODE; :func:`bending_pairs` sets them beside the runs without it.
+Further runs of some of them with scipy.fft instead of FFTW (round-off apart;
+dev/swimming/sweep_nx1024_cbs_scipy.json) are in figures/data/spine137B/CODE; :func:`headline_sets`
+gathers the paper's two named swimmers from every set with the bending.
 """
 import json
 import os
@@ -89,6 +92,59 @@ def u_spread(study, further):
     codes that have both."""
     return {c: max(u) / min(u) for c, fs in further.items() if c in study
             for u in [[study[c]["U_Ls"]] + [a["U_Ls"] for _, a in fs]]}
+
+
+#: further runs on L/137 with the spine's bending: the same configuration with scipy.fft
+#: (round-off apart), compact in figures/data/spine137B/CODE
+BEND137B = os.path.join(DATA, "spine137B")
+BEND137B_CONFIG = os.path.join(os.path.dirname(HERE), "dev", "swimming", "sweep_nx1024_cbs_scipy.json")
+#: the two swimmers the paper names (§3.1: 000S at 0.51 L/s, VLWσ at 0.50 L/s)
+HEADLINE = ("VLWσ", "000S")
+#: the measures of their table: (analyze() key, heading, the entry of lampreyib.reproduction.PAPER
+#: with the paper's value, "{code}" for the code's own, the rest the stiff and σ springs' group
+#: value), A as half the peak-to-peak excursion (the paper's A, see reproduction.PAPER)
+HEADLINE_METRICS = (("U_Ls", "U (L/s)", "U_{code}"), ("A_half", "A = A_L/2 (L)", "A2_stiff"),
+                    ("St", "St", "St_stiff"), ("wavelength_L", "λ (L)", "lam_stiff"),
+                    ("wave_speed_Ls", "wave speed (L/s)", "c_stiff"), ("phase_lag", "phase lag", "lag_stiff"),
+                    ("CoT", "CoT (mJ cm⁻¹ g⁻¹)", None))
+
+
+def headline_sets(study, further, study_name="L/68, the study"):
+    """The paper's two named swimmers (:data:`HEADLINE`) in every stored set with the spine's
+    bending: [(name, {code: analyze() dict})] for the study (``study``, {code: analyze()}), its
+    second runs (figures/data/spine68B, from ``further`` as :func:`further68` returns), the L/137
+    runs (figures/data/spine137) and their further runs (figures/data/spine137B). A set is listed
+    when it holds at least one of the two codes."""
+    from lampreyib.analysis import analyze as _an
+
+    def pick(res):
+        return {c: res[c] for c in HEADLINE if c in res}
+
+    b68 = {c: a for c, fs in further.items() for d, a in fs
+           if os.path.abspath(os.path.dirname(d)) == os.path.abspath(BEND68[1])}
+    sets = [(study_name, pick(study)), ("L/68, second runs (scipy.fft)", pick(b68))]
+    for root, name in ((BEND_ROOT, "L/137"), (BEND137B, "L/137, second runs (scipy.fft)")):
+        sets.append((name, {c: _an(d) for c, d in runs(root).items() if c in HEADLINE}))
+    return [(n, r) for n, r in sets if r]
+
+
+def headline_table(sets, fmt):
+    """(header, rows) of the table of the paper's two swimmers: for each code a row of the paper's
+    values, then one per set of :func:`headline_sets` that holds it (``fmt``: number -> str)."""
+    from lampreyib.reproduction import PAPER
+
+    paper = {p["key"]: p for p in PAPER}
+    header = ["swimmer", "run"] + [h for _, h, _ in HEADLINE_METRICS]
+    rows = []
+    for c in HEADLINE:
+        key = lambda k: None if k is None else k.format(code="VLWs" if c == "VLWσ" else c)  # noqa: E731
+        rows.append([c, "the paper"] + [fmt(paper[key(k)]["paper"]) + ("" if k and "{code}" in k else " *")
+                                        if k else "—" for _, _, k in HEADLINE_METRICS])
+        for name, res in sets:
+            if c in res:
+                a = dict(res[c], A_half=res[c]["A_L"] / 2)
+                rows.append([c, name] + [fmt(a[m]) for m, _, _ in HEADLINE_METRICS])
+    return header, rows
 
 
 def bending_pairs():

@@ -189,6 +189,9 @@ SIDE_STUDIES = {
     # some of those codes again with the spine's node-scale bending (dev/swimming/sweep_nx1024_cbs.json)
     "spine137": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
                  ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft"), ("numerics", "spine_bending_c")},
+    # further runs of some of those with scipy.fft (dev/swimming/sweep_nx1024_cbs_scipy.json)
+    "spine137B": {("fluid", "nx"), ("numerics", "dt"), ("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"),
+                  ("numerics", "muscle_rate_filter_s"), ("t_end",), ("fluid", "fft"), ("numerics", "spine_bending_c")},
     # further runs of some codes of the study with the spine's node-scale bending (the paper
     # profile, figures/data/paper): 000S from kernels that round differently, and replicates with
     # scipy.fft (dev/swimming/sweep_nx512_bend*.json)
@@ -325,6 +328,28 @@ def test_bending_runs_differ_from_the_finer_grid_runs_by_the_bending_only():
         assert {k for k in set(a) | set(ref) if a.get(k) != ref.get(k)} <= {("code",)}, d1
         assert parse_code(Run(d1).config["code"]).name == c, d1
         assert Run(d1).provenance.get("git_commit") and Run(d1).provenance.get("wall_s"), d1
+
+
+def test_finer_grid_bending_replicates_differ_by_the_fft_only():
+    """The Results chapter's table of the paper's two swimmers reads figures/data/spine137B as
+    further runs of the codes of figures/data/spine137, round-off apart: each must have exactly
+    dev/swimming/sweep_nx1024_cbs_scipy.json's configuration but for the code, that file must be
+    sweep_nx1024_cbs.json with scipy.fft instead of FFTW, and each run must carry its provenance."""
+    from lampreyib.store import Run
+
+    rs = _sweep137.runs(_sweep137.BEND137B)
+    if not rs:
+        pytest.skip(f"no runs under {_sweep137.BEND137B}")
+    ref = _flat(_sweep137.sweep_config(_sweep137.BEND137B_CONFIG))
+    base = _flat(_sweep137.sweep_config(_sweep137.BEND_CONFIG))
+    assert {k for k in set(ref) | set(base) if ref.get(k) != base.get(k)} == {("fluid", "fft")}
+    assert (base[("fluid", "fft")], ref[("fluid", "fft")]) == ("fftw", "scipy")
+    for c, d in rs.items():
+        r = Run(d)
+        a = _flat(r.config)
+        assert {k for k in set(a) | set(ref) if a.get(k) != ref.get(k)} <= {("code",)}, d
+        assert parse_code(r.config["code"]).name == c, d
+        assert r.provenance.get("git_commit") and r.provenance.get("wall_s"), d
 
 
 HYDRO = _hydro.DATA
