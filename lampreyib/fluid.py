@@ -31,6 +31,7 @@ The hot loops are Cython (``lampreyib._fluid``); :func:`explicit_rhs_numpy` and
 :func:`spectral_solve_numpy` are the NumPy reference of the same step
 (``FluidSolver(..., backend="numpy")``).
 """
+import math
 import os
 from pathlib import Path
 
@@ -254,9 +255,11 @@ PAGE_OFFSETS = {"u": 0, "v": 1728, "nu_old": 896, "nv_old": 2368, "ru": 2624, "r
 def placed_empty(shape, offset):
     """An uninitialised float64 C-ordered array of `shape` whose data starts `offset` bytes into
     a 4096-byte page (`offset` a multiple of 64, so also aligned for SIMD and FFTW)."""
-    n = int(np.prod(shape))
+    # math.prod and __array_interface__ rather than np.prod and .ctypes: this runs twice a step,
+    # and they take about a third of the time
+    n = math.prod(shape)
     raw = np.empty(n + 4096 // 8, dtype=np.float64)
-    k = ((int(offset) - raw.ctypes.data) % 4096) // 8
+    k = ((int(offset) - raw.__array_interface__["data"][0]) % 4096) // 8
     return raw[k:k + n].reshape(shape)
 
 
