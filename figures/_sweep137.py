@@ -109,20 +109,18 @@ HEADLINE_METRICS = (("U_Ls", "U (L/s)", "U_{code}"), ("A_half", "A = A_L/2 (L)",
                     ("CoT", "CoT (mJ cm⁻¹ g⁻¹)", None))
 
 
-def headline_sets(study, further, study_name="L/68, the study"):
+def headline_sets(study, second68, study_name="L/68, the study"):
     """The paper's two named swimmers (:data:`HEADLINE`) in every stored set with the spine's
-    bending: [(name, {code: analyze() dict})] for the study (``study``, {code: analyze()}), its
-    second runs (figures/data/spine68B, from ``further`` as :func:`further68` returns), the L/137
-    runs (figures/data/spine137) and their further runs (figures/data/spine137B). A set is listed
+    bending: [(name, {code: analyze() dict})] for the study (``study``) and its second runs
+    (``second68``, figures/data/spine68B; both {code: analyze()}), the L/137 runs
+    (figures/data/spine137) and their further runs (figures/data/spine137B). A set is listed
     when it holds at least one of the two codes."""
     from lampreyib.analysis import analyze as _an
 
     def pick(res):
         return {c: res[c] for c in HEADLINE if c in res}
 
-    b68 = {c: a for c, fs in further.items() for d, a in fs
-           if os.path.abspath(os.path.dirname(d)) == os.path.abspath(BEND68[1])}
-    sets = [(study_name, pick(study)), ("L/68, second runs (scipy.fft)", pick(b68))]
+    sets = [(study_name, pick(study)), ("L/68, second runs (scipy.fft)", pick(second68))]
     for root, name in ((BEND_ROOT, "L/137"), (BEND137B, "L/137, second runs (scipy.fft)")):
         sets.append((name, {c: _an(d) for c, d in runs(root).items() if c in HEADLINE}))
     return [(n, r) for n, r in sets if r]
@@ -131,13 +129,14 @@ def headline_sets(study, further, study_name="L/68, the study"):
 def headline_table(sets, fmt):
     """(header, rows) of the table of the paper's two swimmers: for each code a row of the paper's
     values, then one per set of :func:`headline_sets` that holds it (``fmt``: number -> str)."""
+    from lampreyib.codes import parse_code
     from lampreyib.reproduction import PAPER
 
     paper = {p["key"]: p for p in PAPER}
     header = ["swimmer", "run"] + [h for _, h, _ in HEADLINE_METRICS]
     rows = []
     for c in HEADLINE:
-        key = lambda k: None if k is None else k.format(code="VLWs" if c == "VLWσ" else c)  # noqa: E731
+        key = lambda k: None if k is None else k.format(code=parse_code(c).path_name)  # noqa: E731
         rows.append([c, "the paper"] + [fmt(paper[key(k)]["paper"]) + ("" if k and "{code}" in k else " *")
                                         if k else "—" for _, _, k in HEADLINE_METRICS])
         for name, res in sets:
