@@ -48,13 +48,21 @@ static inline __attribute__((always_inline)) void pad_row(double *restrict dst, 
 }
 
 /* w[k] = src[(i0 − 2 + k) mod n], k = 0..7: the periodic neighbourhood of columns i0, i0+1
- * (index i -> w[i - i0 + 2]) */
+ * (index i -> w[i - i0 + 2]). The edge columns' windows are taken for every row, so the wrap
+ * is a comparison, not a division (a remainder per element cost ~0.2 µs a row); the loop
+ * reduces i0 − 2 + k into [0, n) for any n ≥ 1. */
 static inline __attribute__((always_inline)) void window(double *restrict w, const double *restrict src, ptrdiff_t n,
                                                          ptrdiff_t i0)
 {
+    ptrdiff_t i = i0 - 2;
+    while (i < 0)
+        i += n;
+    while (i >= n)
+        i -= n;
     for (ptrdiff_t k = 0; k < 8; k++) {
-        ptrdiff_t i = (i0 - 2 + k) % n;
-        w[k] = src[i < 0 ? i + n : i];
+        w[k] = src[i];
+        if (++i == n)
+            i = 0;
     }
 }
 

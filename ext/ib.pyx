@@ -24,75 +24,30 @@ cdef extern from *:
     #include <stdint.h>
     void ib_stencil(ptrdiff_t n, const double *X, ptrdiff_t stride, double x0, double inv_h, int kind,
                     int64_t m, int64_t *i0, double *w);
+    void ib_interp(ptrdiff_t N, const int64_t *ix, const int64_t *iy, const double *wx, const double *wy,
+                   const double *f0, const double *f1, ptrdiff_t ny, ptrdiff_t nx, int W, double *out,
+                   ptrdiff_t os);
+    void ib_spread(ptrdiff_t N, const int64_t *ix, const int64_t *iy, const double *wx, const double *wy,
+                   const double *F, ptrdiff_t fs, double scale, double *f, ptrdiff_t ny, ptrdiff_t nx, int W);
+    int ib_axpy_finite(ptrdiff_t n, const double *x, const double *u, double c, double *o);
+    int ib_all_finite(ptrdiff_t n, const double *x);
     """
     void ib_stencil(Py_ssize_t n, const double *X, Py_ssize_t stride, double x0, double inv_h, int kind,
                     int64_t m, int64_t *i0, double *w) nogil
+    void ib_interp(Py_ssize_t N, const int64_t *ix, const int64_t *iy, const double *wx, const double *wy,
+                   const double *f0, const double *f1, Py_ssize_t ny, Py_ssize_t nx, int W, double *out,
+                   Py_ssize_t os) nogil
+    void ib_spread(Py_ssize_t N, const int64_t *ix, const int64_t *iy, const double *wx, const double *wy,
+                   const double *F, Py_ssize_t fs, double scale, double *f, Py_ssize_t ny, Py_ssize_t nx,
+                   int W) nogil
+    int ib_axpy_finite(Py_ssize_t n, const double *x, const double *u, double c, double *o) nogil
+    int ib_all_finite(Py_ssize_t n, const double *x) nogil
 
 
 cdef inline int _support(int kind) noexcept nogil:
     if kind == 2:
         return 3
     return 4
-
-
-cdef inline void _columns(long* ii, long i0, long nx, int W) noexcept nogil:
-    """The W column indices i0, i0+1, … wrapped into [0, nx) (i0 is already in range)."""
-    cdef long a
-    for a in range(W):
-        ii[a] = i0 + a
-        if ii[a] >= nx:
-            ii[a] -= nx
-
-
-cdef inline double* _row(double* base, long nx, long j0, long b, long ny) noexcept nogil:
-    """Start of grid row j0 + b, wrapped into [0, ny) (j0 is already in range)."""
-    cdef long jj = j0 + b
-    if jj >= ny:
-        jj -= ny
-    return base + jj * nx
-
-
-cdef inline void _spread_point(double* base, long nx, long i0, long j0, long ny,
-                               const double* wx, const double* wy, double f, int W) noexcept nogil:
-    """Add f·wx[a]·wy[b] to the W×W cells starting at (j0, i0) (already wrapped into the grid)."""
-    cdef long ii[4]
-    cdef long a, b
-    cdef double fb
-    cdef double* rowp
-    # the common case: the stencil's columns do not wrap, so they are contiguous (no index table)
-    cdef bint contiguous = i0 + W <= nx
-    _columns(ii, i0, nx, W)
-    for b in range(W):
-        rowp = _row(base, nx, j0, b, ny)
-        fb = f * wy[b]
-        if contiguous:
-            for a in range(W):
-                rowp[i0 + a] += fb * wx[a]
-        else:
-            for a in range(W):
-                rowp[ii[a]] += fb * wx[a]
-
-
-cdef inline double _interp_point(const double* base, long nx, long i0, long j0, long ny,
-                                 const double* wx, const double* wy, int W) noexcept nogil:
-    """Σ_{a,b} field[j0+b, i0+a] wx[a] wy[b] over the W×W cells starting at (j0, i0) (wrapped)."""
-    cdef long ii[4]
-    cdef long a, b
-    cdef double acc = 0.0, row
-    cdef const double* rowp
-    cdef bint contiguous = i0 + W <= nx
-    _columns(ii, i0, nx, W)
-    for b in range(W):
-        rowp = _row(<double*> base, nx, j0, b, ny)
-        row = 0.0
-        if contiguous:
-            for a in range(W):
-                row = row + rowp[i0 + a] * wx[a]
-        else:
-            for a in range(W):
-                row = row + rowp[ii[a]] * wx[a]
-        acc = acc + row * wy[b]
-    return acc
 
 
 cdef void _stencil_xy(const double[:, ::1] X, double h, double x0, double y0, int kind, long ny, long nx,
@@ -120,16 +75,11 @@ def mac_stencil(const double[:, ::1] X, double h, int kind, long ny, long nx,
 
 cdef void _spread_st(const int64_t[:, ::1] idx, const double[:, :, ::1] w, int cx, const double[:] F,
                      double[:, ::1] out, double scale, int W) noexcept nogil:
-    cdef Py_ssize_t n, N = idx.shape[1]
-    cdef long ny = out.shape[0], nx = out.shape[1]
-    cdef double* base = &out[0, 0]
-    for n in range(N):
-        if W == 3:
-            _spread_point(base, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0],
-                          F[n] * scale, 3)
-        else:
-            _spread_point(base, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0],
-                          F[n] * scale, 4)
+    cdef Py_ssize_t N = idx.shape[1]
+    if N == 0:
+        return
+    ib_spread(N, &idx[cx, 0], &idx[cx + 1, 0], &w[cx, 0, 0], &w[cx + 1, 0, 0], &F[0],
+              F.strides[0] // sizeof(double), scale, &out[0, 0], out.shape[0], out.shape[1], W)
 
 
 def spread_mac_stencil(const int64_t[:, ::1] idx, const double[:, :, ::1] w, const double[:, ::1] F,
@@ -147,24 +97,11 @@ def spread_mac_stencil(const int64_t[:, ::1] idx, const double[:, :, ::1] w, con
 cdef void _interp_st(const int64_t[:, ::1] idx, const double[:, :, ::1] w, int cx,
                      const double[:, ::1] f0, const double[:, ::1] f1, double[:] U, int W,
                      bint two) noexcept nogil:
-    cdef Py_ssize_t n, N = idx.shape[1]
-    cdef long ny = f0.shape[0], nx = f0.shape[1]
-    cdef const double* b0 = &f0[0, 0]
-    cdef const double* b1 = &f1[0, 0]
-    cdef double a, b
-    for n in range(N):
-        if W == 3:
-            a = _interp_point(b0, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0], 3)
-        else:
-            a = _interp_point(b0, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0], 4)
-        if two:
-            if W == 3:
-                b = _interp_point(b1, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0], 3)
-            else:
-                b = _interp_point(b1, nx, idx[cx, n], idx[cx + 1, n], ny, &w[cx, n, 0], &w[cx + 1, n, 0], 4)
-            U[n] = (a + b) * 0.5
-        else:
-            U[n] = a
+    cdef Py_ssize_t N = idx.shape[1]
+    if N == 0:
+        return
+    ib_interp(N, &idx[cx, 0], &idx[cx + 1, 0], &w[cx, 0, 0], &w[cx + 1, 0, 0], &f0[0, 0],
+              &f1[0, 0] if two else NULL, f0.shape[0], f0.shape[1], W, &U[0], U.strides[0] // sizeof(double))
 
 
 def interp_mac_stencil(const int64_t[:, ::1] idx, const double[:, :, ::1] w, const double[:, ::1] u,
@@ -243,3 +180,30 @@ def interp(const double[:, ::1] field, const double[:, ::1] X, double[::1] U,
     with nogil:
         _stencil_xy(X, h, x0, y0, kind, field.shape[0], field.shape[1], idx, w, 0)
         _interp_st(idx, w, 0, field, field, U, _support(kind), False)
+
+
+
+def axpy_finite(const double[:, ::1] X, const double[:, ::1] U, double c, double[:, ::1] out):
+    """out = X + c U (arrays of one shape; out may be X or U); returns whether every entry of
+    out is finite (one pass: the integrator's node updates and their checks)."""
+    cdef Py_ssize_t n = X.shape[0] * X.shape[1]
+    if U.shape[0] != X.shape[0] or U.shape[1] != X.shape[1] or out.shape[0] != X.shape[0] \
+            or out.shape[1] != X.shape[1]:
+        raise ValueError("axpy_finite: X, U and out must have one shape")
+    if n == 0:
+        return True
+    cdef int ok
+    with nogil:
+        ok = ib_axpy_finite(n, &X[0, 0], &U[0, 0], c, &out[0, 0])
+    return ok != 0
+
+
+def all_finite(const double[:, ::1] A):
+    """Whether every entry of A is finite."""
+    cdef Py_ssize_t n = A.shape[0] * A.shape[1]
+    if n == 0:
+        return True
+    cdef int ok
+    with nogil:
+        ok = ib_all_finite(n, &A[0, 0])
+    return ok != 0

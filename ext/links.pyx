@@ -12,35 +12,25 @@ Target point: force on its node K_t (P − X_node).
 from libc.math cimport sqrt, fabs
 
 
+cdef extern from *:
+    """
+    #include <stddef.h>
+    void links_forces(ptrdiff_t M, const double *X, const ptrdiff_t *ia, const ptrdiff_t *ib, const double *K,
+                      const double *R, const int *kind, const double *T, double *out);
+    """
+    void links_forces(Py_ssize_t M, const double *X, const Py_ssize_t *ia, const Py_ssize_t *ib, const double *K,
+                      const double *R, const int *kind, const double *T, double *out) nogil
+
+
 def link_forces(const double[:, ::1] X, const Py_ssize_t[::1] ia, const Py_ssize_t[::1] ib,
                 const double[::1] K, const double[::1] R, const int[::1] kind,
                 const double[::1] T, bint has_T, double[:, ::1] out):
-    """ADD the link forces (springs plus optional extra tension T) into out (N, 2)."""
-    cdef Py_ssize_t m, a, b, M = ia.shape[0]
-    cdef double dx, dy, L, ext, t
+    """ADD the link forces (springs plus optional extra tension T) into out (N, 2) (ext/links_c.c)."""
+    cdef Py_ssize_t M = ia.shape[0]
+    if M == 0:
+        return
     with nogil:
-        for m in range(M):
-            a = ia[m]
-            b = ib[m]
-            dx = X[b, 0] - X[a, 0]
-            dy = X[b, 1] - X[a, 1]
-            L = sqrt(dx * dx + dy * dy)
-            ext = L - R[m]
-            if kind[m] == 1 and ext < 0.0:
-                ext = 0.0
-            t = K[m] * ext
-            if has_T:
-                t = t + T[m]
-            if L > 0.0:
-                t = t / L
-            else:
-                t = 0.0
-            dx = t * dx
-            dy = t * dy
-            out[a, 0] += dx
-            out[a, 1] += dy
-            out[b, 0] -= dx
-            out[b, 1] -= dy
+        links_forces(M, &X[0, 0], &ia[0], &ib[0], &K[0], &R[0], &kind[0], &T[0] if has_T else NULL, &out[0, 0])
 
 
 def target_forces(const double[:, ::1] X, const Py_ssize_t[::1] nodes, const double[:, ::1] P,

@@ -637,7 +637,7 @@ class FluidSolver:
             uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
         self.u, self.v = self.fft.inverse(uh, vh)
         # a non-finite value anywhere reaches every point through the FFTs: one row suffices
-        finite = bool(np.isfinite(self.u[0].sum() + self.v[0].sum()))
+        finite = math.isfinite(self.u[0].sum() + self.v[0].sum())
         self.dt_old = dt
         self._dt_pending = None
         self.t += dt

@@ -49,6 +49,7 @@ import scipy.sparse.linalg as spla
 from . import ib
 from .errors import LampreyError
 from .fluid import FluidSolver, Grid, spectral_solve_numpy
+from .structure import Structure
 
 __all__ = ["Grid", "FluidSolver", "IBIntegrator", "safe_dt", "stiffness_dt_limit", "damped_dt_limit", "BlowUp"]
 
@@ -154,6 +155,9 @@ class IBIntegrator:
             return self._F
         if self.backend == "numpy":
             return self.structure.forces_numpy(X)
+        if self._fast and type(self.structure).forces is Structure.forces:
+            # X is the integrator's X^{n+1/2}: contiguous, finite (checked as it was made)
+            return self.structure._forces_into(X, self._F)
         return self.structure.forces(X, out=self._F)
 
     # -- the step ----------------------------------------------------------------------
@@ -184,14 +188,16 @@ class IBIntegrator:
             if have_nodes:
                 if self._fast:
                     U0 = np.empty_like(self.X)
+                    Xh = np.empty_like(self.X)
                     idx, w = self._st[0]
                     ib._ib.mac_stencil(self.X, h, self._kcode, g.ny, g.nx, idx, w)
                     ib._ib.interp_mac_stencil(idx, w, u0, v0, U0, self._kcode)
-                    if not np.isfinite(U0.sum()):
+                    # X^n is finite (checked when it was made), so a non-finite X^{n+1/2} is U0's
+                    if not ib._ib.axpy_finite(self.X, U0, 0.5 * dt, Xh):
                         raise LampreyError("the interpolated node velocity is not finite")
                 else:
                     U0 = ib.interp_mac(u0, v0, self.X, h, kind=self.kind, backend=self.backend)
-                Xh = self.X + (0.5 * dt) * U0
+                    Xh = self.X + (0.5 * dt) * U0
                 th = fl.t + 0.5 * dt
                 if self.force_fn is not None:
                     F = np.ascontiguousarray(self.force_fn(th, Xh, U0), dtype=np.float64)
@@ -200,7 +206,7 @@ class IBIntegrator:
                 # spread F/ρ straight into the right-hand side (force density / ρ)
                 Fs = F * (1.0 / fl.rho) if fl.rho != 1.0 else F
                 if self._fast and Fs.shape == Xh.shape:
-                    if not np.isfinite(Fs.sum()):
+                    if not ib._ib.all_finite(Fs):
                         raise LampreyError("the structure forces are not finite")
                     idx, w = self._st[1]
                     ib._ib.mac_stencil(Xh, h, self._kcode, g.ny, g.nx, idx, w)
@@ -232,8 +238,13 @@ class IBIntegrator:
                     Uh = ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh, h, kind=self.kind, backend=self.backend)
                 except LampreyError as exc:
                     self._fail(dt, f"non-finite fluid velocity ({exc})", np.nan, self._dt_hint())
-            Xn = self.X + dt * Uh
-            if not np.isfinite(Xn.sum()):
+            if self._fast:
+                Xn = np.empty_like(self.X)
+                finite = ib._ib.axpy_finite(self.X, Uh, dt, Xn)
+            else:
+                Xn = self.X + dt * Uh
+                finite = bool(np.isfinite(Xn.sum()))
+            if not finite:
                 self._fail(dt, "non-finite node positions", np.nan, self._dt_hint())
             self.X = Xn
             self.X_half = Xh

@@ -324,6 +324,21 @@ class Structure:
             _links.target_forces(X, self.target_node, self.target_pos, self.target_K, out)
         return out
 
+    def _forces_into(self, X, out):
+        """:meth:`forces` without its checks, for callers whose X (N, 2) and out are
+        C-contiguous float64 arrays of the right shape with X finite (the integrator's own
+        arrays): out is overwritten with the link and target forces."""
+        if _links is None:
+            out[...] = self.forces_numpy(X)
+            return out
+        out.fill(0.0)
+        if self.n_links:
+            _links.link_forces(X, self.link_a, self.link_b, self.link_K, self.link_R, self.link_kind,
+                               None, False, out)
+        if self.n_targets:
+            _links.target_forces(X, self.target_node, self.target_pos, self.target_K, out)
+        return out
+
     def forces_numpy(self, X, link_tension=None):
         """NumPy reference of :meth:`forces` (vectorised, with np.bincount)."""
         X = self._X(X)

@@ -270,3 +270,50 @@ def test_stencil_indices_stay_in_the_grid():
         assert np.all(idx[[1, 3]] >= 0) and np.all(idx[[1, 3]] < ny)
         # finite positions: weights sum to one in each direction
         np.testing.assert_allclose(w[:, :4].sum(axis=2), 1.0, atol=1e-14)
+
+
+@pytest.mark.skipif(ib._ib is None, reason="compiled kernels not built")
+@pytest.mark.parametrize("kind", KINDS)
+def test_clustered_and_seam_points_match_numpy(kind):
+    """A body's consecutive nodes often share their cells: the compiled spreading sums such
+    runs of points before adding them to the grid, and the interpolation reads a point's rows
+    as vectors unless its columns wrap. Runs of up to 40 points in one cell, points whose
+    columns or rows wrap, and single points, in one order, against the NumPy reference
+    (1e-12 relative: different summation orders), and the total force conserved."""
+    rng = np.random.default_rng(5)
+    ny, nx, h = 20, 24, 0.3
+    Lx, Ly = nx * h, ny * h
+    runs = []
+    for c in [(3.2, 2.1), (Lx - 0.2 * h, 4.0), (2.0, Ly - 0.1 * h), (Lx - 0.5 * h, Ly - 0.5 * h), (0.01, 0.02)]:
+        m = rng.integers(1, 41)
+        runs.append(np.array(c) + rng.uniform(-0.04, 0.04, (m, 2)) * h)
+    runs.append(np.column_stack([rng.uniform(0, Lx, 30), rng.uniform(0, Ly, 30)]))
+    X = np.concatenate(runs)
+    F = rng.standard_normal(X.shape)
+    got = ib.spread_mac(X, F, (ny, nx), h, kind=kind)
+    ref = ib.spread_mac(X, F, (ny, nx), h, kind=kind, backend="numpy")
+    for g, r, c in zip(got, ref, range(2)):
+        assert np.max(np.abs(g - r)) < 1e-12 * np.max(np.abs(r))
+        assert abs(g.sum() * h * h - F[:, c].sum()) < 1e-12 * np.abs(F[:, c]).sum()
+    u, v = rng.standard_normal((ny, nx)), rng.standard_normal((ny, nx))
+    np.testing.assert_allclose(ib.interp_mac(u, v, X, h, kind=kind),
+                               ib.interp_mac(u, v, X, h, kind=kind, backend="numpy"), rtol=0, atol=1e-13)
+
+
+@pytest.mark.skipif(ib._ib is None, reason="compiled kernels not built")
+def test_node_update_kernels_flag_every_non_finite_value():
+    """axpy_finite (out = X + c U) and all_finite, the integrator's node updates and checks:
+    exact against NumPy's X + c U up to one rounding (a fused multiply-add), and every inf,
+    -inf or NaN at any position reported."""
+    rng = np.random.default_rng(2)
+    X, U = rng.standard_normal((37, 2)), rng.standard_normal((37, 2))
+    out = np.empty_like(X)
+    assert ib._ib.axpy_finite(X, U, 0.25, out) and ib._ib.all_finite(out)
+    np.testing.assert_allclose(out, X + 0.25 * U, rtol=2e-16, atol=1e-300)
+    for k in (0, 17, 73):
+        for bad in (np.inf, -np.inf, np.nan):
+            V = U.copy()
+            V.flat[k] = bad
+            assert not ib._ib.axpy_finite(X, V, 0.25, out)
+            assert not ib._ib.all_finite(V)
+    assert not ib._ib.axpy_finite(X, np.full_like(U, 1e308), 1e10, out)   # overflow is not finite either

@@ -244,3 +244,18 @@ def test_bad_input():
         s.add_targets([0, 1], 1.0, positions=[[0.0, 0.0]])
     with pytest.raises(LampreyError, match=r"V has shape"):
         s.link_rates(s.X, np.zeros(4))
+
+
+def test_link_forces_across_kernel_blocks_match_numpy():
+    """The compiled link forces go in blocks of 128 links (ext/links_c.c): 300 links with
+    tension-only, zero-length and zero-rest-length links among them, against the NumPy
+    reference, and the integrator's unchecked path (_forces_into) against the checked one."""
+    rng = np.random.default_rng(21)
+    s, X = random_structure(rng, n=60, m=300)
+    X[5] = X[6]   # a link 5-6, if any, has zero length
+    s.add_links([5], [6], 1.0)
+    T = rng.standard_normal(s.n_links)
+    np.testing.assert_allclose(s.forces(X, T), s.forces_numpy(X, T), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s.forces(X), s.forces_numpy(X), rtol=0, atol=1e-12)
+    out = np.full_like(X, 7.0)
+    assert np.array_equal(s._forces_into(X, out), s.forces(X))
