@@ -131,7 +131,10 @@ static inline __attribute__((always_inline)) void row_fused(ptrdiff_t nx, const 
 static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vface4(__m256d s, __m256d t, __m256d cl, __m256d cr,
                                                                            __m256d ck2)
 {
-    const __m256d d = _mm256_blendv_pd(cr, cl, _mm256_cmp_pd(s, _mm256_setzero_pd(), _CMP_GT_OQ));
+    /* the select reads the sign bit of s itself: cr where s < 0 (or −0), cl elsewhere. Only s = +0
+     * differs from face4's s > 0 test, where the flux is s × (…) = 0 either way (a zero's sign
+     * aside), so no comparison is needed */
+    const __m256d d = _mm256_blendv_pd(cl, cr, s);
     return _mm256_mul_pd(s, _mm256_fnmadd_pd(ck2, d, t));
 }
 
@@ -187,11 +190,10 @@ static inline __attribute__((always_inline, AVX2_TARGET)) void vfinish(
  * differences of the u-flux through the right x-face and of both y-fluxes are the Laplacian's
  * second differences, so the Laplacian is their sum; max|u|, max|v| are taken in a second
  * loop over the row (in L1), which leaves the main loop registers enough for its constants
- * (AVX2 has 16). Same arguments as row_fused; returns the number of points done (the caller
- * does the rest). */
+ * (AVX2 has 16). Same arguments as row_fused but VP, which is vrp here (the rows are read in
+ * place); returns the number of points done (the caller does the rest). */
 __attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
-    ptrdiff_t n, const double *restrict U, const double *restrict V, const double *restrict VP,
-    const double *restrict URM, const double *restrict urp, const double *restrict urp2, const double *restrict vrm,
+    ptrdiff_t n, const double *restrict U, const double *restrict V, const double *restrict URM, const double *restrict urp, const double *restrict urp2, const double *restrict vrm,
     const double *restrict vrp, const double *restrict vrp2, const double *restrict FYL, const double *restrict GYL,
     double *restrict FYH, double *restrict GYH, double *restrict nuhr, double *restrict nvhr, double ih4_,
     double idt_, double hnu_, double c_new_, double c_old_, double ck2_, double *restrict rur,
@@ -229,7 +231,7 @@ __attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
         const __m256d tu = _mm256_add_pd(u0, u1);
         const __m256d fxr = vface4(tu, tu, dxu, vcurv(u0, u1, u2), ck2);
         const __m256d fxl = lane_shift(pfx, fxr);
-        const __m256d fyh = vface4(_mm256_add_pd(_mm256_loadu_pd(VP + i - 1), _mm256_loadu_pd(VP + i)),
+        const __m256d fyh = vface4(_mm256_add_pd(_mm256_loadu_pd(vrp + i - 1), vp),
                                    _mm256_add_pd(u0, up), dyu, vcurv(u0, up, _mm256_loadu_pd(urp2 + i)), ck2);
         pfx = fxr;
         _mm256_storeu_pd(FYH + i, fyh);
@@ -345,7 +347,7 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
             ptrdiff_t done = 0;
 #if DISPATCH_AVX2
             if (vec && part == 0)
-                done = row_fused_avx2(n, U, V, VP, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0,
+                done = row_fused_avx2(n, U, V, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0,
                                       fylo + i0, gylo + i0, fyhi + i0, gyhi + i0, nuhr + i0, nvhr + i0, ih4, idt,
                                       hnu, c_new, c_old, ck2, rur + i0, rvr + i0, &umax, &vmax);
 #else
