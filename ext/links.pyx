@@ -17,9 +17,13 @@ cdef extern from *:
     #include <stddef.h>
     void links_forces(ptrdiff_t M, const double *X, const ptrdiff_t *ia, const ptrdiff_t *ib, const double *K,
                       const double *R, const int *kind, const double *T, double *out);
+    ptrdiff_t links_max_strain(ptrdiff_t M, const double *X, const ptrdiff_t *ia, const ptrdiff_t *ib,
+                               const double *R, double *s_out);
     """
     void links_forces(Py_ssize_t M, const double *X, const Py_ssize_t *ia, const Py_ssize_t *ib, const double *K,
                       const double *R, const int *kind, const double *T, double *out) nogil
+    Py_ssize_t links_max_strain(Py_ssize_t M, const double *X, const Py_ssize_t *ia, const Py_ssize_t *ib,
+                                const double *R, double *s_out) nogil
 
 
 def link_forces(const double[:, ::1] X, const Py_ssize_t[::1] ia, const Py_ssize_t[::1] ib,
@@ -79,24 +83,12 @@ def link_rates(const double[:, ::1] X, const double[:, ::1] V, const Py_ssize_t[
 def max_strain(const double[:, ::1] X, const Py_ssize_t[::1] ia, const Py_ssize_t[::1] ib,
                const double[::1] R):
     """(k, s): the link k of largest |strain| s = (|X_b − X_a| − R)/R among those with R > 0
-    (k = −1, s = 0 if none). A NaN strain counts as the largest (the first one found)."""
-    cdef Py_ssize_t m, a, b, M = ia.shape[0], k = -1
-    cdef double dx, dy, s, w = -1.0, sk = 0.0
+    (k = −1, s = 0 if none). A NaN strain counts as the largest (the first one found); on ties
+    the first link (ext/links_c.c)."""
+    cdef Py_ssize_t k, M = ia.shape[0]
+    cdef double sk = 0.0
+    if M == 0:
+        return -1, 0.0
     with nogil:
-        for m in range(M):
-            if not R[m] > 0.0:
-                continue
-            a = ia[m]
-            b = ib[m]
-            dx = X[b, 0] - X[a, 0]
-            dy = X[b, 1] - X[a, 1]
-            s = (sqrt(dx * dx + dy * dy) - R[m]) / R[m]
-            if s != s:
-                k = m
-                sk = s
-                break
-            if fabs(s) > w:
-                w = fabs(s)
-                k = m
-                sk = s
+        k = links_max_strain(M, &X[0, 0], &ia[0], &ib[0], &R[0], &sk)
     return k, sk

@@ -78,3 +78,64 @@ void links_forces(LINKS_ARGS)
 #endif
     links_default(LINKS_CALL);
 }
+
+/* links_max_strain: the link k of largest |strain| s = (|X_b − X_a| − R)/R among those with R > 0,
+ * written to *s_out (k = −1, s = 0 if none); a NaN strain counts as the largest (the first one
+ * found); on ties the first link. The strains of a block are computed in one loop that
+ * vectorises, then scanned. */
+static inline __attribute__((always_inline)) ptrdiff_t max_strain_body(ptrdiff_t M, const double *restrict X,
+                                                                       const ptrdiff_t *restrict ia,
+                                                                       const ptrdiff_t *restrict ib,
+                                                                       const double *restrict R, double *s_out)
+{
+    double dx[LINK_BLOCK], dy[LINK_BLOCK], st[LINK_BLOCK];
+    ptrdiff_t best = -1;
+    double w = -1.0, sk = 0.0;
+    for (ptrdiff_t m0 = 0; m0 < M; m0 += LINK_BLOCK) {
+        const ptrdiff_t n = M - m0 < LINK_BLOCK ? M - m0 : LINK_BLOCK;
+        for (ptrdiff_t k = 0; k < n; k++) {
+            const ptrdiff_t a = ia[m0 + k], b = ib[m0 + k];
+            dx[k] = X[2 * b] - X[2 * a];
+            dy[k] = X[2 * b + 1] - X[2 * a + 1];
+        }
+        const double *Rb = R + m0;
+        for (ptrdiff_t k = 0; k < n; k++) {
+            const double r = Rb[k] > 0.0 ? Rb[k] : 1.0;
+            st[k] = (sqrt(dx[k] * dx[k] + dy[k] * dy[k]) - r) / r;
+        }
+        for (ptrdiff_t k = 0; k < n; k++) {
+            if (!(Rb[k] > 0.0))
+                continue;
+            const double s = st[k];
+            if (s != s) {
+                *s_out = s;
+                return m0 + k;
+            }
+            if (fabs(s) > w) {
+                w = fabs(s);
+                best = m0 + k;
+                sk = s;
+            }
+        }
+    }
+    *s_out = sk;
+    return best;
+}
+
+#define MS_ARGS ptrdiff_t M, const double *restrict X, const ptrdiff_t *restrict ia, const ptrdiff_t *restrict ib, \
+    const double *restrict R, double *s_out
+#define MS_CALL M, X, ia, ib, R, s_out
+
+__attribute__((noinline)) static ptrdiff_t max_strain_default(MS_ARGS) { return max_strain_body(MS_CALL); }
+#if DISPATCH_AVX2
+__attribute__((AVX2_TARGET, noinline)) static ptrdiff_t max_strain_avx2(MS_ARGS) { return max_strain_body(MS_CALL); }
+#endif
+
+ptrdiff_t links_max_strain(MS_ARGS)
+{
+#if DISPATCH_AVX2
+    if (have_avx2_fma())
+        return max_strain_avx2(MS_CALL);
+#endif
+    return max_strain_default(MS_CALL);
+}

@@ -27,6 +27,8 @@ with F = −∂E/∂X for the spring and target parts (T is an active force, not
 The default backend for forces, lengths and rates is the compiled module
 :mod:`lampreyib._links`; the ``*_numpy`` methods are NumPy references.
 """
+import math
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -419,6 +421,8 @@ class Structure:
         X = np.asarray(X, dtype=np.float64)
         if X.shape != (self.n_nodes, 2):
             return f"X has shape {X.shape}; expected ({self.n_nodes}, 2)"
+        if math.isfinite(X.sum()):   # the common case in one reduction (the search below costs ~20×)
+            return None
         return nonfinite_message(X)
 
     def check_strain(self, X, max_strain):
