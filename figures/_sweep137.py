@@ -13,7 +13,9 @@ the same configuration with that entry (dev/swimming/sweep_nx1024_cbs.json), for
 compact in figures/data/spine137/CODE; :func:`bending_pairs` sets them beside the runs without it.
 Further runs of some of them with scipy.fft instead of FFTW (round-off apart;
 dev/swimming/sweep_nx1024_cbs_scipy.json) are in figures/data/spine137B/CODE; :func:`headline_sets`
-gathers the paper's two named swimmers from every set with the bending.
+gathers the paper's two named swimmers from every set with the bending. ``VLWσ`` with one entry
+of that configuration changed (the bending's c, the muscles' Fmax) is in figures/data/spine137c
+(:func:`variants137`).
 """
 import json
 import os
@@ -157,6 +159,31 @@ def bending_pairs():
             {c: (without.get(c), d) for c, d in with_b.items()})
 
 
+#: VLWσ on L/137 with the bending, one entry of its configuration (BEND_CONFIG) changed at a time,
+#: compact in figures/data/spine137c/NAME: (folder name, label, configuration in dev/swimming, the
+#: entry changed, its value; Fmax as a multiple of the default, lampreyib.activation.default_fmax)
+VARIANT_ROOT = os.path.join(DATA, "spine137c")
+VARIANTS = (("VLWs_c0.003", "c = 0.003", "sweep_nx1024_cbs_c0.003.json", ("numerics", "spine_bending_c"), 0.003),
+            ("VLWs_F4-3", "Fmax × 4/3", "sweep_nx1024_cbs_F4-3.json", ("activation", "Fmax"), 4 / 3))
+
+
+def variants137():
+    """VLWσ on L/137: [(label, analyze() dict, run folder)] without the spine's bending (the spacing
+    study's run of the sweep's configuration), with it (c = 0.01, figures/data/spine137/VLWs), and
+    each stored variant of :data:`VARIANTS` (figures/data/spine137c)."""
+    from lampreyib.analysis import analyze as _an
+
+    out = []
+    for label, d in (("no bending (c = 0)", VLWS_RUNS[0]), ("c = 0.01 (the sweep's)", os.path.join(BEND_ROOT, "VLWs"))):
+        if os.path.exists(os.path.join(d, "run.h5")):
+            out.append((label, _an(d), d))
+    for name, label, _, _, _ in VARIANTS:
+        d = os.path.join(VARIANT_ROOT, name)
+        if os.path.exists(os.path.join(d, "run.h5")):
+            out.append((label + ", c = 0.01" if "Fmax" in label else label, _an(d), d))
+    return out
+
+
 def ratio(res, a, b, metric):
     """res[a][metric] / res[b][metric], or None where either is missing."""
     if a in res and b in res:
@@ -219,6 +246,14 @@ def main():
         print(f"{'code':6s} " + " ".join(f"{m:>22s}" for m in BEND_METRICS))
         for c, (a, b) in pairs.items():
             print(f"{c:6s} " + " ".join(f"{a[m] if a else np.nan:10.4g} → {b[m]:<9.4g}" for m in BEND_METRICS))
+    var = variants137()
+    if var:
+        from _wave import spine_turning
+
+        print("\nVLWσ on L/137, variants:")
+        print(f"{'run':28s} " + " ".join(f"{m:>12s}" for m in BEND_METRICS) + f" {'turning':>8s}")
+        for label, a, d in var:
+            print(f"{label:28s} " + " ".join(f"{a[m]:12.4g}" for m in BEND_METRICS) + f" {spine_turning(d):8.4f}")
     if b68:
         print("\nthe study's grid with the spine's bending (the study, then its further runs) | the two sets without it:")
         for c, r in b68.items():

@@ -464,3 +464,38 @@ def test_crumple_record_is_what_the_book_says():
     assert at("L/68", 0.5) < 0.1 * base
     for k in ("bend 0.002", "bend 0.01"):
         assert max(v[k]["turn_rms"]) < 0.1 * base, k
+
+
+def test_finer_grid_variants_change_one_entry_each():
+    """figures/data/spine137c holds VLWσ on L/137 with the bending with one entry of the
+    configuration changed (figures/_sweep137.VARIANTS): each stored run must have exactly the
+    configuration dev/swimming/sweep_nx1024_cbs.json with that entry (Fmax as the stated multiple
+    of the default), and equal to its own dev/swimming configuration file; it carries provenance."""
+    import json
+
+    from lampreyib.activation import default_fmax
+    from lampreyib.body import build_body
+    from lampreyib.store import Run
+
+    root = _sweep137.VARIANT_ROOT
+    if not os.path.isdir(root):
+        pytest.skip(f"no {root}")
+    base = _flat(json.load(open(_sweep137.BEND_CONFIG)))
+    seen = 0
+    for name, _, cfg_file, key, value in _sweep137.VARIANTS:
+        d = os.path.join(root, name)
+        if not os.path.exists(os.path.join(d, "run.h5")):
+            continue
+        seen += 1
+        r = Run(d)
+        got = _flat(r.config)
+        want = dict(base)
+        want[key] = value * default_fmax(build_body()) if key == ("activation", "Fmax") else value
+        assert set(got) == set(want), name
+        for k in want:
+            assert got[k] == want[k] or (isinstance(want[k], float) and math.isclose(got[k], want[k], rel_tol=1e-12)), \
+                (name, k, got[k], want[k])
+        cfg = os.path.join(os.path.dirname(FIGURES), "dev", "swimming", cfg_file)
+        assert _flat(json.load(open(cfg))) == got, name
+        assert r.provenance.get("git_commit") and r.provenance.get("wall_s", 0) > 0, name
+    assert seen, f"{root} holds none of the variants"

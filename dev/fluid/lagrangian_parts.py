@@ -35,14 +35,13 @@ def main():
     U = np.empty_like(it.X)
     F = it.structure.forces(it.X)
     ru, rv = fl._ru.copy(), fl._rv.copy()
-    out = np.empty_like(it.X)
     t = {
         "stencil": best_us(lambda: ib._ib.mac_stencil(it.X, g.h, k, g.ny, g.nx, idx, w)),
         "interpolation": best_us(lambda: ib._ib.interp_mac_stencil(idx, w, fl.u, fl.v, U, k)),
         "spreading": best_us(lambda: ib._ib.spread_mac_stencil(idx, w, F, ru, rv, g.h, k)),
         "corrector interpolation": best_us(lambda: ib._ib.interp_mac_avg_stencil(idx, w, fl.u, fl.v, fl.u, fl.v,
                                                                                    U, k)),
-        "link forces": best_us(lambda: it.structure.forces(it.X, out=out)),
+        "link forces": best_us(lambda: it._structure_forces(it.X)),   # as the step calls them
     }
     for name, v in t.items():
         print(f"{name:26s} {v:7.1f} µs")
