@@ -184,6 +184,12 @@ def variants137():
     return out
 
 
+def missing_variants137():
+    """[(label, configuration file in dev/swimming)] of the :data:`VARIANTS` with no stored run."""
+    return [(label, cfg) for name, label, cfg, _, _ in VARIANTS
+            if not os.path.exists(os.path.join(VARIANT_ROOT, name, "run.h5"))]
+
+
 def ratio(res, a, b, metric):
     """res[a][metric] / res[b][metric], or None where either is missing."""
     if a in res and b in res:
