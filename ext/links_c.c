@@ -13,6 +13,19 @@
 
 enum { LINK_BLOCK = 128 };
 
+/* The differences d = X_b − X_a of a block's n links (ia, ib: the block's node indices). */
+static inline __attribute__((always_inline)) void gather_block(ptrdiff_t n, const double *restrict X,
+                                                               const ptrdiff_t *restrict ia,
+                                                               const ptrdiff_t *restrict ib, double *restrict dx,
+                                                               double *restrict dy)
+{
+    for (ptrdiff_t k = 0; k < n; k++) {
+        const ptrdiff_t a = ia[k], b = ib[k];
+        dx[k] = X[2 * b] - X[2 * a];
+        dy[k] = X[2 * b + 1] - X[2 * a + 1];
+    }
+}
+
 static inline __attribute__((always_inline)) void links_body(ptrdiff_t M, const double *restrict X,
                                                              const ptrdiff_t *restrict ia, const ptrdiff_t *restrict ib,
                                                              const double *restrict K, const double *restrict R,
@@ -22,11 +35,7 @@ static inline __attribute__((always_inline)) void links_body(ptrdiff_t M, const 
     double dx[LINK_BLOCK], dy[LINK_BLOCK], c[LINK_BLOCK];
     for (ptrdiff_t m0 = 0; m0 < M; m0 += LINK_BLOCK) {
         const ptrdiff_t n = M - m0 < LINK_BLOCK ? M - m0 : LINK_BLOCK;
-        for (ptrdiff_t k = 0; k < n; k++) {
-            const ptrdiff_t a = ia[m0 + k], b = ib[m0 + k];
-            dx[k] = X[2 * b] - X[2 * a];
-            dy[k] = X[2 * b + 1] - X[2 * a + 1];
-        }
+        gather_block(n, X, ia + m0, ib + m0, dx, dy);
         const double *Kb = K + m0, *Rb = R + m0;
         const int *kb = kind + m0;
         if (T) {
@@ -93,11 +102,7 @@ static inline __attribute__((always_inline)) ptrdiff_t max_strain_body(ptrdiff_t
     double w = -1.0, sk = 0.0;
     for (ptrdiff_t m0 = 0; m0 < M; m0 += LINK_BLOCK) {
         const ptrdiff_t n = M - m0 < LINK_BLOCK ? M - m0 : LINK_BLOCK;
-        for (ptrdiff_t k = 0; k < n; k++) {
-            const ptrdiff_t a = ia[m0 + k], b = ib[m0 + k];
-            dx[k] = X[2 * b] - X[2 * a];
-            dy[k] = X[2 * b + 1] - X[2 * a + 1];
-        }
+        gather_block(n, X, ia + m0, ib + m0, dx, dy);
         const double *Rb = R + m0;
         for (ptrdiff_t k = 0; k < n; k++) {
             const double r = Rb[k] > 0.0 ? Rb[k] : 1.0;
