@@ -122,6 +122,23 @@ static inline __attribute__((always_inline)) void row_fused(ptrdiff_t nx, const 
     *vmax = mv;
 }
 
+/* row_fused compiled once, for the baseline x86-64 (no FMA, so no contraction): the AVX2 and
+ * AVX-512 passes do their edge columns and the points left after their vectors with this one
+ * code, so that they agree bit for bit (inlined into each, the compiler contracted and
+ * vectorised it differently per target: 1-ulp differences at those points). The baseline pass
+ * inlines the same code (row_fused_base). */
+#define ROW_FUSED_PARAMS ptrdiff_t nx, const double *restrict U, const double *restrict V, \
+    const double *restrict VP, const double *restrict URM, const double *restrict urp, \
+    const double *restrict urp2, const double *restrict vrm, const double *restrict vrp, \
+    const double *restrict vrp2, const double *restrict FYL, const double *restrict GYL, \
+    double *restrict FYH, double *restrict GYH, double *restrict nuhr, double *restrict nvhr, \
+    double ih4, double idt, double hnu, double c_new, double c_old, double ck2, \
+    double *restrict rur, double *restrict rvr, int64_t *umax, int64_t *vmax
+#define ROW_FUSED_ARGS nx, U, V, VP, URM, urp, urp2, vrm, vrp, vrp2, FYL, GYL, FYH, GYH, nuhr, nvhr, \
+    ih4, idt, hnu, c_new, c_old, ck2, rur, rvr, umax, vmax
+__attribute__((noinline)) static void row_fused_tail(ROW_FUSED_PARAMS) { row_fused(ROW_FUSED_ARGS); }
+static inline __attribute__((always_inline)) void row_fused_base(ROW_FUSED_PARAMS) { row_fused(ROW_FUSED_ARGS); }
+
 #if DISPATCH_AVX2
 #include <immintrin.h>
 
@@ -251,6 +268,105 @@ __attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
     *vmax = row_absmax_bits(V, nv, *vmax);
     return nv;
 }
+
+/* The AVX-512 versions of the helpers above, eight points at a time: the same operations in
+ * the same order (so the same results, bit for bit); the select takes the sign bits as a mask. */
+static inline __attribute__((always_inline, AVX512_TARGET)) __m512d vface8(__m512d s, __m512d t, __m512d cl, __m512d cr,
+                                                                             __m512d ck2)
+{
+    const __m512d d = _mm512_mask_blend_pd(_mm512_movepi64_mask(_mm512_castpd_si512(s)), cl, cr);
+    return _mm512_mul_pd(s, _mm512_fnmadd_pd(ck2, d, t));
+}
+
+static inline __attribute__((always_inline, AVX512_TARGET)) __m512d vcurv8(__m512d qm, __m512d q0, __m512d q1)
+{
+    return _mm512_add_pd(_mm512_fnmadd_pd(_mm512_set1_pd(2.0), q0, qm), q1);
+}
+
+/* [p7, c0, …, c6] */
+static inline __attribute__((always_inline, AVX512_TARGET)) __m512d lane_shift8(__m512d p, __m512d c)
+{
+    return _mm512_castsi512_pd(_mm512_alignr_epi64(_mm512_castpd_si512(c), _mm512_castpd_si512(p), 7));
+}
+
+static inline __attribute__((always_inline, AVX512_TARGET)) int64_t row_absmax_bits8(const double *q, ptrdiff_t n, int64_t m)
+{
+    __m512i acc = _mm512_set1_epi64(m);
+    const __m512i mask = _mm512_set1_epi64(INT64_MAX);
+    for (ptrdiff_t i = 0; i < n; i += 8)
+        acc = _mm512_max_epi64(acc, _mm512_and_si512(_mm512_castpd_si512(_mm512_loadu_pd(q + i)), mask));
+    const int64_t r = _mm512_reduce_max_epi64(acc);
+    return r > m ? r : m;
+}
+
+static inline __attribute__((always_inline, AVX512_TARGET)) void vfinish8(
+    __m512d fr, __m512d fl, __m512d fyh, const double *fyl, __m512d q0, __m512d lap, double *nh, double *r,
+    __m512d ih4, __m512d idt, __m512d hnu, __m512d c_new, __m512d c_old)
+{
+    const __m512d nl = _mm512_mul_pd(_mm512_sub_pd(_mm512_add_pd(_mm512_sub_pd(fr, fl), fyh), _mm512_loadu_pd(fyl)), ih4);
+    const __m512d e = _mm512_fmsub_pd(q0, idt, _mm512_mul_pd(c_old, _mm512_loadu_pd(nh)));
+    _mm512_storeu_pd(r, _mm512_fnmadd_pd(c_new, nl, _mm512_fmadd_pd(hnu, lap, e)));
+    _mm512_storeu_pd(nh, nl);
+}
+
+/* row_fused_avx2 with eight points a vector, on the first 8⌊n/8⌋ points */
+__attribute__((AVX512_TARGET, noinline)) static ptrdiff_t row_fused_avx512(
+    ptrdiff_t n, const double *restrict U, const double *restrict V, const double *restrict URM, const double *restrict urp, const double *restrict urp2, const double *restrict vrm,
+    const double *restrict vrp, const double *restrict vrp2, const double *restrict FYL, const double *restrict GYL,
+    double *restrict FYH, double *restrict GYH, double *restrict nuhr, double *restrict nvhr, double ih4_,
+    double idt_, double hnu_, double c_new_, double c_old_, double ck2_, double *restrict rur,
+    double *restrict rvr, int64_t *umax, int64_t *vmax)
+{
+    const ptrdiff_t nv = n & ~(ptrdiff_t)7;
+    if (nv == 0)
+        return 0;
+    const __m512d ck2 = _mm512_set1_pd(ck2_), ih4 = _mm512_set1_pd(ih4_), idt = _mm512_set1_pd(idt_);
+    const __m512d hnu = _mm512_set1_pd(hnu_), c_new = _mm512_set1_pd(c_new_), c_old = _mm512_set1_pd(c_old_);
+    __m512d pfx, pgx;   /* lane 7: the fluxes through the left x-face of point 0 */
+    {
+        const __m512d um2 = _mm512_loadu_pd(U - 2), um1 = _mm512_loadu_pd(U - 1), u0 = _mm512_loadu_pd(U);
+        const __m512d u1 = _mm512_loadu_pd(U + 1);
+        const __m512d vm2 = _mm512_loadu_pd(V - 2), vm1 = _mm512_loadu_pd(V - 1), v0 = _mm512_loadu_pd(V);
+        const __m512d v1 = _mm512_loadu_pd(V + 1), w0 = _mm512_loadu_pd(URM);
+        const __m512d t = _mm512_add_pd(um1, u0);
+        const __m512d fxl = vface8(t, t, vcurv8(um2, um1, u0), vcurv8(um1, u0, u1), ck2);
+        const __m512d gx0 = vface8(_mm512_add_pd(w0, u0), _mm512_add_pd(vm1, v0), vcurv8(vm2, vm1, v0),
+                                   vcurv8(vm1, v0, v1), ck2);
+        pfx = _mm512_broadcastsd_pd(_mm512_castpd512_pd128(fxl));
+        pgx = _mm512_broadcastsd_pd(_mm512_castpd512_pd128(gx0));
+    }
+    for (ptrdiff_t i = 0; i < nv; i += 8) {
+        const __m512d um1 = _mm512_loadu_pd(U + i - 1), u0 = _mm512_loadu_pd(U + i);
+        const __m512d u1 = _mm512_loadu_pd(U + i + 1), u2 = _mm512_loadu_pd(U + i + 2);
+        const __m512d vm1 = _mm512_loadu_pd(V + i - 1), v0 = _mm512_loadu_pd(V + i);
+        const __m512d v1 = _mm512_loadu_pd(V + i + 1), v2 = _mm512_loadu_pd(V + i + 2);
+        const __m512d w0 = _mm512_loadu_pd(URM + i), up = _mm512_loadu_pd(urp + i);
+        const __m512d vm = _mm512_loadu_pd(vrm + i), vp = _mm512_loadu_pd(vrp + i);
+        /* u */
+        const __m512d dxu = vcurv8(um1, u0, u1), dyu = vcurv8(w0, u0, up);
+        const __m512d tu = _mm512_add_pd(u0, u1);
+        const __m512d fxr = vface8(tu, tu, dxu, vcurv8(u0, u1, u2), ck2);
+        const __m512d fxl = lane_shift8(pfx, fxr);
+        const __m512d fyh = vface8(_mm512_add_pd(_mm512_loadu_pd(vrp + i - 1), vp),
+                                   _mm512_add_pd(u0, up), dyu, vcurv8(u0, up, _mm512_loadu_pd(urp2 + i)), ck2);
+        pfx = fxr;
+        _mm512_storeu_pd(FYH + i, fyh);
+        vfinish8(fxr, fxl, fyh, FYL + i, u0, _mm512_add_pd(dxu, dyu), nuhr + i, rur + i, ih4, idt, hnu, c_new, c_old);
+        /* v */
+        const __m512d dxv = vcurv8(vm1, v0, v1), dyv = vcurv8(vm, v0, vp);
+        const __m512d gx1 = vface8(_mm512_add_pd(_mm512_loadu_pd(URM + i + 1), u1), _mm512_add_pd(v0, v1), dxv,
+                                   vcurv8(v0, v1, v2), ck2);
+        const __m512d gx0 = lane_shift8(pgx, gx1);
+        const __m512d tv = _mm512_add_pd(v0, vp);
+        const __m512d gyh = vface8(tv, tv, dyv, vcurv8(v0, vp, _mm512_loadu_pd(vrp2 + i)), ck2);
+        pgx = gx1;
+        _mm512_storeu_pd(GYH + i, gyh);
+        vfinish8(gx1, gx0, gyh, GYL + i, v0, _mm512_add_pd(dxv, dyv), nvhr + i, rvr + i, ih4, idt, hnu, c_new, c_old);
+    }
+    *umax = row_absmax_bits8(U, nv, *umax);
+    *vmax = row_absmax_bits8(V, nv, *vmax);
+    return nv;
+}
 #endif
 
 /* Where the pass's arrays lie in memory. A load whose address agrees in its low 12 bits with
@@ -346,15 +462,24 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
             }
             ptrdiff_t done = 0;
 #if DISPATCH_AVX2
-            if (vec && part == 0)
-                done = row_fused_avx2(n, U, V, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0,
-                                      fylo + i0, gylo + i0, fyhi + i0, gyhi + i0, nuhr + i0, nvhr + i0, ih4, idt,
-                                      hnu, c_new, c_old, ck2, rur + i0, rvr + i0, &umax, &vmax);
+            if (vec == 2 && part == 0)
+                done = row_fused_avx512(n, U, V, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0,
+                                        fylo + i0, gylo + i0, fyhi + i0, gyhi + i0, nuhr + i0, nvhr + i0, ih4, idt,
+                                        hnu, c_new, c_old, ck2, rur + i0, rvr + i0, &umax, &vmax);
+            if (vec && part == 0) {
+                /* the points left (all of them for AVX2, fewer than eight after AVX-512) four at
+                 * a time, so that every point but the edge columns' gets the vector arithmetic
+                 * (the scalar loop's Laplacian sums in another order: round-off apart) */
+                const ptrdiff_t a = i0 + done;
+                done += row_fused_avx2(n - done, U + done, V + done, URM + done, urp + a, urp2 + a, vrm + a,
+                                       vrp + a, vrp2 + a, fylo + a, gylo + a, fyhi + a, gyhi + a, nuhr + a,
+                                       nvhr + a, ih4, idt, hnu, c_new, c_old, ck2, rur + a, rvr + a, &umax, &vmax);
+            }
 #else
             (void)vec;
 #endif
             const ptrdiff_t a = i0 + done;
-            row_fused(n - done, U + done, V + done, VP + done, URM + done, urp + a, urp2 + a, vrm + a, vrp + a,
+            (vec ? row_fused_tail : row_fused_base)(n - done, U + done, V + done, VP + done, URM + done, urp + a, urp2 + a, vrm + a, vrp + a,
                       vrp2 + a, fylo + a, gylo + a, fyhi + a, gyhi + a, nuhr + a, nvhr + a, ih4, idt, hnu, c_new,
                       c_old, ck2, rur + a, rvr + a, &umax, &vmax);
         }
@@ -424,7 +549,7 @@ __attribute__((noinline)) static void explicit_rhs_default(RHS_ARGS) { explicit_
 
 #if DISPATCH_AVX2
 __attribute__((AVX2_TARGET, noinline)) static void explicit_rhs_avx2(RHS_ARGS) { explicit_rhs_body(RHS_CALL, 1); }
-__attribute__((AVX512_TARGET, noinline)) static void explicit_rhs_avx512(RHS_ARGS) { explicit_rhs_body(RHS_CALL, 1); }
+__attribute__((AVX512_TARGET, noinline)) static void explicit_rhs_avx512(RHS_ARGS) { explicit_rhs_body(RHS_CALL, 2); }
 #endif
 
 void fluid_explicit_rhs(RHS_ARGS)

@@ -263,6 +263,41 @@ def placed_empty(shape, offset):
     return raw[k:k + n].reshape(shape)
 
 
+class ReusePool:
+    """Output arrays of one shape and page offset for a step that makes a new array each time
+    (the inverse FFT's u and v): :meth:`take` hands back an array that this pool made earlier if
+    nothing outside the pool still refers to it or to its memory, else a new one. A caller that
+    keeps the solver's old u (a recorder, a user's script, the integrator's u^n within a step)
+    keeps it intact; with nobody keeping them, the step writes into the arrays of two steps
+    before, which are still mapped and in cache. A new array each step took about 10 % of a
+    paper-grid step on a 2-core Intel Xeon (``lampreyib bench fluid``, interleaved A/B)."""
+
+    def __init__(self, shape, offset, keep=3):
+        self.shape = tuple(shape)
+        self.offset = int(offset)
+        self.keep = int(keep)
+        self._arrays = []
+
+    def take(self):
+        import sys
+
+        arrays = self._arrays   # the least recently handed out first
+        for k in range(len(arrays)):
+            a = arrays[k]   # (not enumerate, whose cached result tuple holds one more reference)
+            # references: the pool's list, the loop variable, getrefcount's argument; and the
+            # memory's owner (placed_empty's raw array) held by `a` alone (views of `a` refer
+            # to the owner, not to `a`)
+            if sys.getrefcount(a) == 3 and sys.getrefcount(a.base) == 2:
+                arrays.append(arrays.pop(k))
+                return a
+        a = placed_empty(self.shape, self.offset)
+        if self.keep > 0:
+            arrays.append(a)
+            if len(arrays) > self.keep:   # forget the array held longest (its holder keeps it)
+                del arrays[0]
+        return a
+
+
 def placed(shape, offset, fill=None):
     """:func:`placed_empty`, zeroed if `fill` is None, else a copy of `fill`."""
     a = placed_empty(shape, offset)
@@ -330,8 +365,8 @@ def _import_wisdom_only(w):
 class FFTWTransforms:
     """The step's transforms with FFTW (pyFFTW), one thread, as batched 1-D transforms: a
     real-to-complex transform of every row (along x), then an in-place complex transform of
-    every column (along y); the inverse in the opposite order, the last one writing a new
-    array. FFTW leaves the inverse unnormalised: :attr:`scale` = 1/(nx ny) is folded into the
+    every column (along y); the inverse in the opposite order, the last one writing an
+    array of :class:`ReusePool`. FFTW leaves the inverse unnormalised: :attr:`scale` = 1/(nx ny) is folded into the
     spectral factors by the solver.
 
     Reproducibility. FFTW_MEASURE picks its algorithms by timing them, so two processes could
@@ -353,6 +388,8 @@ class FFTWTransforms:
         self.scale = 1.0 / (nx * ny)
         self._uh = _pyfftw.empty_aligned((ny, nk), dtype="complex128")
         self._vh = _pyfftw.empty_aligned((ny, nk), dtype="complex128")
+        self._pool_u = ReusePool((ny, nx), PAGE_OFFSETS["u"])
+        self._pool_v = ReusePool((ny, nx), PAGE_OFFSETS["v"])
         self.plan()
 
     def _make_plans(self):
@@ -422,13 +459,14 @@ class FFTWTransforms:
         return self._uh, self._vh
 
     def inverse(self, uh, vh):
-        """Unnormalised inverse transforms of uh, vh (consumed) as new aligned arrays."""
+        """Unnormalised inverse transforms of uh, vh (consumed) as aligned arrays that nothing
+        else refers to (:class:`ReusePool`)."""
         out = []
         iy, ix = self._iy, self._ix
-        for h, off in ((uh, PAGE_OFFSETS["u"]), (vh, PAGE_OFFSETS["v"])):
+        for h, pool in ((uh, self._pool_u), (vh, self._pool_v)):
             iy.update_arrays(h, h)
             iy.execute()
-            o = placed_empty((self.ny, self.nx), off)
+            o = pool.take()
             ix.update_arrays(h, o)
             ix.execute()
             out.append(o)

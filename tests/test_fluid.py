@@ -288,6 +288,38 @@ np.savez(sys.argv[1], **s.state_dict())
 
 
 @needs_fftw
+def test_inverse_reuses_only_arrays_nobody_keeps():
+    """The FFTW backend writes each step's new u, v into arrays of its pool (fluid.ReusePool):
+    an old velocity that anybody still holds, as an array or through a view, keeps its values;
+    with nothing held, the step cycles through a bounded set of arrays; and the result is the
+    same as with a new array every step."""
+    g = Grid(64, 16, 0.1)
+    r, _ = random_state(g, seed=5)
+    a = FluidSolver(g, rho=1.3, mu=0.02, fft="fftw")
+    b = FluidSolver(g, rho=1.3, mu=0.02, fft="fftw")
+    for s in (a, b):
+        s.set_velocity(r.u, r.v)
+    b.fft._pool_u.keep = b.fft._pool_v.keep = 0   # the pool makes a new array every time
+    kept, views = [], []
+    addresses = set()
+    for n in range(12):
+        for s in (a, b):
+            s.step(0.01)
+        assert np.array_equal(a.u, b.u) and np.array_equal(a.v, b.v)
+        if n in (2, 5):
+            kept.append((a.u, a.u.copy()))
+        if n == 3:
+            views.append((a.v[1:], a.v[1:].copy()))   # a view refers to the memory's owner only
+        if n > 7:
+            addresses.add(a.u.ctypes.data)
+    for held, values in kept + views:
+        assert np.array_equal(held, values)
+    assert not any(np.shares_memory(held, a.u) or np.shares_memory(held, a.v) for held, _ in kept + views)
+    assert len(addresses) <= 3 and len(a.fft._pool_u._arrays) <= 3
+    assert {x.ctypes.data % 4096 for x in (a.u, a.v)} == {fluid.PAGE_OFFSETS["u"], fluid.PAGE_OFFSETS["v"]}
+
+
+@needs_fftw
 def test_fftw_and_scipy_backends_agree():
     """The same 30 forced steps with FFTW and with scipy.fft: the velocities agree to 1e-12
     relative (round-off growing through the steps), and both are divergence-free to 1e-13."""
@@ -341,6 +373,56 @@ def test_fftw_plans_reproduce_across_processes(tmp_path):
             assert np.array_equal(a[k], b[k]), k
             assert np.array_equal(a[k], c[k]), k
         assert str(a["fft"]) == "fftw"
+
+
+_SIMD_SCRIPT = """
+import sys
+import numpy as np
+from lampreyib import _fluid
+from lampreyib.fluid import FluidSolver, Grid
+out = {}
+for nx, ny in ((512, 12), (103, 9), (64, 8)):
+    g = Grid(nx, ny, 0.1)
+    rng = np.random.default_rng(nx)
+    s = FluidSolver(g, rho=1.3, mu=0.02, fft="scipy")
+    s.set_velocity(rng.standard_normal(g.shape), rng.standard_normal(g.shape))
+    s.project()
+    s.nu_old[...] = rng.standard_normal(g.shape)
+    s.nv_old[...] = rng.standard_normal(g.shape)
+    ru, rv = np.zeros(g.shape), np.zeros(g.shape)
+    nu, nv = s.nu_old.copy(), s.nv_old.copy()
+    um, vm, _ = _fluid.explicit_rhs(s.u, s.v, nu, nv, ru, rv, ru, rv, s._rowbuf, g.h, 0.01, s.nu, 1 / 1.3,
+                                    1.5, -0.5, s.ck, False, False)
+    for _ in range(3):
+        s.step(0.01)
+    out.update({f"{nx}_{k}": a for k, a in dict(ru=ru, rv=rv, nu=nu, nv=nv, u=s.u, v=s.v,
+                                                 m=np.array([um, vm])).items()})
+np.savez(sys.argv[1], **out)
+"""
+
+
+def test_simd_versions_agree(tmp_path):
+    """The explicit pass and three steps, in processes limited by LAMPREYIB_SIMD to the baseline
+    x86-64 code, to AVX2 and to the CPU's best (AVX-512 where it has it), on grids whose rows
+    are a multiple of eight points, of four, and neither: AVX2 and AVX-512 agree bit for bit;
+    the baseline code sums the Laplacian in another order, within 1e-13 of the others."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "s.py"
+    script.write_text(_SIMD_SCRIPT)
+    res = {}
+    for level in ("baseline", "avx2", "best"):
+        out = tmp_path / f"{level}.npz"
+        r = subprocess.run([sys.executable, str(script), str(out)], capture_output=True, text=True,
+                           env=dict(os.environ, LAMPREYIB_SIMD=level))
+        assert r.returncode == 0, r.stderr
+        with np.load(out) as f:
+            res[level] = dict(f)
+    for k, a in res["best"].items():
+        assert np.array_equal(a, res["avx2"][k]), k
+        b = res["baseline"][k]
+        assert np.abs(a - b).max() <= 1e-13 * max(1.0, np.abs(a).max()), k
 
 
 def test_fft_backend_choice_and_errors(monkeypatch):
