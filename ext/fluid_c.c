@@ -145,7 +145,7 @@ static inline __attribute__((always_inline)) void row_fused_base(ROW_FUSED_PARAM
 /* face4 on four consecutive points (AVX2 + FMA), given the upwind second differences
  * cl = qm − 2 q0 + q1 and cr = q0 − 2 q1 + q2 (computed by the caller, which reuses cl in the
  * Laplacian). */
-static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vface4(__m256d s, __m256d t, __m256d cl, __m256d cr,
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vface_4(__m256d s, __m256d t, __m256d cl, __m256d cr,
                                                                            __m256d ck2)
 {
     /* the select reads the sign bit of s itself: cr where s < 0 (or −0), cl elsewhere. Only s = +0
@@ -156,29 +156,29 @@ static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vface4(__m256d
 }
 
 /* qm − 2 q0 + q1, as face4 computes it */
-static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vcurv(__m256d qm, __m256d q0, __m256d q1)
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vcurv_4(__m256d qm, __m256d q0, __m256d q1)
 {
     return _mm256_add_pd(_mm256_fnmadd_pd(_mm256_set1_pd(2.0), q0, qm), q1);
 }
 
 /* [p3, c0, c1, c2]: the values of the four points to the left of c's, from the previous vector p */
-static inline __attribute__((always_inline, AVX2_TARGET)) __m256d lane_shift(__m256d p, __m256d c)
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256d lane_shift_4(__m256d p, __m256d c)
 {
     return _mm256_shuffle_pd(_mm256_permute2f128_pd(p, c, 0x21), c, 0x5);
 }
 
 /* max(m, bits of |q|) on four lanes (absmax_bits) */
-static inline __attribute__((always_inline, AVX2_TARGET)) __m256i vabsmax_bits(__m256d q, __m256i m)
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256i vabsmax_bits_4(__m256d q, __m256i m)
 {
     const __m256i b = _mm256_and_si256(_mm256_castpd_si256(q), _mm256_set1_epi64x(INT64_MAX));
     return _mm256_blendv_epi8(m, b, _mm256_cmpgt_epi64(b, m));
 }
 
-static inline __attribute__((always_inline, AVX2_TARGET)) int64_t row_absmax_bits(const double *q, ptrdiff_t n, int64_t m)
+static inline __attribute__((always_inline, AVX2_TARGET)) int64_t row_absmax_bits_4(const double *q, ptrdiff_t n, int64_t m)
 {
     __m256i acc = _mm256_set1_epi64x(m);
     for (ptrdiff_t i = 0; i < n; i += 4)
-        acc = vabsmax_bits(_mm256_loadu_pd(q + i), acc);
+        acc = vabsmax_bits_4(_mm256_loadu_pd(q + i), acc);
     int64_t l[4];
     memcpy(l, &acc, sizeof l);
     for (int k = 0; k < 4; k++)
@@ -190,7 +190,7 @@ static inline __attribute__((always_inline, AVX2_TARGET)) int64_t row_absmax_bit
  * x-faces, the upper y-face; the lower y-face's from the row before at fyl), its value q0 and
  * Laplacian sum lap: N = (fr − fl + fyh − fyl)/(4h) into the history nh (whose old N it reads
  * first) and r = q0/dt + (ν/2) lap/h² − c_new N − c_old N_old into r. */
-static inline __attribute__((always_inline, AVX2_TARGET)) void vfinish(
+static inline __attribute__((always_inline, AVX2_TARGET)) void vfinish_4(
     __m256d fr, __m256d fl, __m256d fyh, const double *fyl, __m256d q0, __m256d lap, double *nh, double *r,
     __m256d ih4, __m256d idt, __m256d hnu, __m256d c_new, __m256d c_old)
 {
@@ -200,96 +200,33 @@ static inline __attribute__((always_inline, AVX2_TARGET)) void vfinish(
     _mm256_storeu_pd(nh, nl);
 }
 
-/* row_fused on the first 4⌊n/4⌋ points, four at a time, with each x-face flux computed once:
- * the flux through the left face of a point is the one through the right face of its left
- * neighbour, moved over one lane from the vector before (the scalar loop computes both, which
- * vectorises without lane moves but costs two of its six fluxes again). The upwind second
- * differences of the u-flux through the right x-face and of both y-fluxes are the Laplacian's
- * second differences, so the Laplacian is their sum; max|u|, max|v| are taken in a second
- * loop over the row (in L1), which leaves the main loop registers enough for its constants
- * (AVX2 has 16). Same arguments as row_fused but VP, which is vrp here (the rows are read in
- * place); returns the number of points done (the caller does the rest). */
-__attribute__((AVX2_TARGET, noinline)) static ptrdiff_t row_fused_avx2(
-    ptrdiff_t n, const double *restrict U, const double *restrict V, const double *restrict URM, const double *restrict urp, const double *restrict urp2, const double *restrict vrm,
-    const double *restrict vrp, const double *restrict vrp2, const double *restrict FYL, const double *restrict GYL,
-    double *restrict FYH, double *restrict GYH, double *restrict nuhr, double *restrict nvhr, double ih4_,
-    double idt_, double hnu_, double c_new_, double c_old_, double ck2_, double *restrict rur,
-    double *restrict rvr, int64_t *umax, int64_t *vmax)
+/* every lane = lane 0 */
+static inline __attribute__((always_inline, AVX2_TARGET)) __m256d bcast0_4(__m256d a)
 {
-    const ptrdiff_t nv = n & ~(ptrdiff_t)3;
-    if (nv == 0)
-        return 0;
-    const __m256d ck2 = _mm256_set1_pd(ck2_), ih4 = _mm256_set1_pd(ih4_), idt = _mm256_set1_pd(idt_);
-    const __m256d hnu = _mm256_set1_pd(hnu_), c_new = _mm256_set1_pd(c_new_), c_old = _mm256_set1_pd(c_old_);
-    /* pfx, pgx: the "vector before" point 0 as lane_shift reads it; only its lane 3 is used, the
-     * flux through the left x-face of point 0 */
-    __m256d pfx, pgx;
-    {
-        const __m256d um2 = _mm256_loadu_pd(U - 2), um1 = _mm256_loadu_pd(U - 1), u0 = _mm256_loadu_pd(U);
-        const __m256d u1 = _mm256_loadu_pd(U + 1);
-        const __m256d vm2 = _mm256_loadu_pd(V - 2), vm1 = _mm256_loadu_pd(V - 1), v0 = _mm256_loadu_pd(V);
-        const __m256d v1 = _mm256_loadu_pd(V + 1), w0 = _mm256_loadu_pd(URM);
-        const __m256d t = _mm256_add_pd(um1, u0);
-        const __m256d fxl = vface4(t, t, vcurv(um2, um1, u0), vcurv(um1, u0, u1), ck2);
-        const __m256d gx0 = vface4(_mm256_add_pd(w0, u0), _mm256_add_pd(vm1, v0), vcurv(vm2, vm1, v0),
-                                   vcurv(vm1, v0, v1), ck2);
-        pfx = _mm256_permute4x64_pd(fxl, 0x00);
-        pgx = _mm256_permute4x64_pd(gx0, 0x00);
-    }
-    for (ptrdiff_t i = 0; i < nv; i += 4) {
-        const __m256d um1 = _mm256_loadu_pd(U + i - 1), u0 = _mm256_loadu_pd(U + i);
-        const __m256d u1 = _mm256_loadu_pd(U + i + 1), u2 = _mm256_loadu_pd(U + i + 2);
-        const __m256d vm1 = _mm256_loadu_pd(V + i - 1), v0 = _mm256_loadu_pd(V + i);
-        const __m256d v1 = _mm256_loadu_pd(V + i + 1), v2 = _mm256_loadu_pd(V + i + 2);
-        const __m256d w0 = _mm256_loadu_pd(URM + i), up = _mm256_loadu_pd(urp + i);
-        const __m256d vm = _mm256_loadu_pd(vrm + i), vp = _mm256_loadu_pd(vrp + i);
-        /* u */
-        const __m256d dxu = vcurv(um1, u0, u1), dyu = vcurv(w0, u0, up);
-        const __m256d tu = _mm256_add_pd(u0, u1);
-        const __m256d fxr = vface4(tu, tu, dxu, vcurv(u0, u1, u2), ck2);
-        const __m256d fxl = lane_shift(pfx, fxr);
-        const __m256d fyh = vface4(_mm256_add_pd(_mm256_loadu_pd(vrp + i - 1), vp),
-                                   _mm256_add_pd(u0, up), dyu, vcurv(u0, up, _mm256_loadu_pd(urp2 + i)), ck2);
-        pfx = fxr;
-        _mm256_storeu_pd(FYH + i, fyh);
-        vfinish(fxr, fxl, fyh, FYL + i, u0, _mm256_add_pd(dxu, dyu), nuhr + i, rur + i, ih4, idt, hnu, c_new, c_old);
-        /* v */
-        const __m256d dxv = vcurv(vm1, v0, v1), dyv = vcurv(vm, v0, vp);
-        const __m256d gx1 = vface4(_mm256_add_pd(_mm256_loadu_pd(URM + i + 1), u1), _mm256_add_pd(v0, v1), dxv,
-                                   vcurv(v0, v1, v2), ck2);
-        const __m256d gx0 = lane_shift(pgx, gx1);
-        const __m256d tv = _mm256_add_pd(v0, vp);
-        const __m256d gyh = vface4(tv, tv, dyv, vcurv(v0, vp, _mm256_loadu_pd(vrp2 + i)), ck2);
-        pgx = gx1;
-        _mm256_storeu_pd(GYH + i, gyh);
-        vfinish(gx1, gx0, gyh, GYL + i, v0, _mm256_add_pd(dxv, dyv), nvhr + i, rvr + i, ih4, idt, hnu, c_new, c_old);
-    }
-    *umax = row_absmax_bits(U, nv, *umax);
-    *vmax = row_absmax_bits(V, nv, *vmax);
-    return nv;
+    return _mm256_permute4x64_pd(a, 0x00);
 }
 
 /* The AVX-512 versions of the helpers above, eight points at a time: the same operations in
  * the same order (so the same results, bit for bit); the select takes the sign bits as a mask. */
-static inline __attribute__((always_inline, AVX512_TARGET)) __m512d vface8(__m512d s, __m512d t, __m512d cl, __m512d cr,
+static inline __attribute__((always_inline, AVX512_TARGET)) __m512d vface_8(__m512d s, __m512d t, __m512d cl, __m512d cr,
                                                                              __m512d ck2)
 {
     const __m512d d = _mm512_mask_blend_pd(_mm512_movepi64_mask(_mm512_castpd_si512(s)), cl, cr);
     return _mm512_mul_pd(s, _mm512_fnmadd_pd(ck2, d, t));
 }
 
-static inline __attribute__((always_inline, AVX512_TARGET)) __m512d vcurv8(__m512d qm, __m512d q0, __m512d q1)
+static inline __attribute__((always_inline, AVX512_TARGET)) __m512d vcurv_8(__m512d qm, __m512d q0, __m512d q1)
 {
     return _mm512_add_pd(_mm512_fnmadd_pd(_mm512_set1_pd(2.0), q0, qm), q1);
 }
 
 /* [p7, c0, …, c6] */
-static inline __attribute__((always_inline, AVX512_TARGET)) __m512d lane_shift8(__m512d p, __m512d c)
+static inline __attribute__((always_inline, AVX512_TARGET)) __m512d lane_shift_8(__m512d p, __m512d c)
 {
     return _mm512_castsi512_pd(_mm512_alignr_epi64(_mm512_castpd_si512(c), _mm512_castpd_si512(p), 7));
 }
 
-static inline __attribute__((always_inline, AVX512_TARGET)) int64_t row_absmax_bits8(const double *q, ptrdiff_t n, int64_t m)
+static inline __attribute__((always_inline, AVX512_TARGET)) int64_t row_absmax_bits_8(const double *q, ptrdiff_t n, int64_t m)
 {
     __m512i acc = _mm512_set1_epi64(m);
     const __m512i mask = _mm512_set1_epi64(INT64_MAX);
@@ -299,7 +236,7 @@ static inline __attribute__((always_inline, AVX512_TARGET)) int64_t row_absmax_b
     return r > m ? r : m;
 }
 
-static inline __attribute__((always_inline, AVX512_TARGET)) void vfinish8(
+static inline __attribute__((always_inline, AVX512_TARGET)) void vfinish_8(
     __m512d fr, __m512d fl, __m512d fyh, const double *fyl, __m512d q0, __m512d lap, double *nh, double *r,
     __m512d ih4, __m512d idt, __m512d hnu, __m512d c_new, __m512d c_old)
 {
@@ -309,64 +246,89 @@ static inline __attribute__((always_inline, AVX512_TARGET)) void vfinish8(
     _mm512_storeu_pd(nh, nl);
 }
 
-/* row_fused_avx2 with eight points a vector, on the first 8⌊n/8⌋ points */
-__attribute__((AVX512_TARGET, noinline)) static ptrdiff_t row_fused_avx512(
-    ptrdiff_t n, const double *restrict U, const double *restrict V, const double *restrict URM, const double *restrict urp, const double *restrict urp2, const double *restrict vrm,
-    const double *restrict vrp, const double *restrict vrp2, const double *restrict FYL, const double *restrict GYL,
-    double *restrict FYH, double *restrict GYH, double *restrict nuhr, double *restrict nvhr, double ih4_,
-    double idt_, double hnu_, double c_new_, double c_old_, double ck2_, double *restrict rur,
-    double *restrict rvr, int64_t *umax, int64_t *vmax)
+/* every lane = lane 0 */
+static inline __attribute__((always_inline, AVX512_TARGET)) __m512d bcast0_8(__m512d a)
 {
-    const ptrdiff_t nv = n & ~(ptrdiff_t)7;
-    if (nv == 0)
-        return 0;
-    const __m512d ck2 = _mm512_set1_pd(ck2_), ih4 = _mm512_set1_pd(ih4_), idt = _mm512_set1_pd(idt_);
-    const __m512d hnu = _mm512_set1_pd(hnu_), c_new = _mm512_set1_pd(c_new_), c_old = _mm512_set1_pd(c_old_);
-    __m512d pfx, pgx;   /* lane 7: the fluxes through the left x-face of point 0 */
-    {
-        const __m512d um2 = _mm512_loadu_pd(U - 2), um1 = _mm512_loadu_pd(U - 1), u0 = _mm512_loadu_pd(U);
-        const __m512d u1 = _mm512_loadu_pd(U + 1);
-        const __m512d vm2 = _mm512_loadu_pd(V - 2), vm1 = _mm512_loadu_pd(V - 1), v0 = _mm512_loadu_pd(V);
-        const __m512d v1 = _mm512_loadu_pd(V + 1), w0 = _mm512_loadu_pd(URM);
-        const __m512d t = _mm512_add_pd(um1, u0);
-        const __m512d fxl = vface8(t, t, vcurv8(um2, um1, u0), vcurv8(um1, u0, u1), ck2);
-        const __m512d gx0 = vface8(_mm512_add_pd(w0, u0), _mm512_add_pd(vm1, v0), vcurv8(vm2, vm1, v0),
-                                   vcurv8(vm1, v0, v1), ck2);
-        pfx = _mm512_broadcastsd_pd(_mm512_castpd512_pd128(fxl));
-        pgx = _mm512_broadcastsd_pd(_mm512_castpd512_pd128(gx0));
-    }
-    for (ptrdiff_t i = 0; i < nv; i += 8) {
-        const __m512d um1 = _mm512_loadu_pd(U + i - 1), u0 = _mm512_loadu_pd(U + i);
-        const __m512d u1 = _mm512_loadu_pd(U + i + 1), u2 = _mm512_loadu_pd(U + i + 2);
-        const __m512d vm1 = _mm512_loadu_pd(V + i - 1), v0 = _mm512_loadu_pd(V + i);
-        const __m512d v1 = _mm512_loadu_pd(V + i + 1), v2 = _mm512_loadu_pd(V + i + 2);
-        const __m512d w0 = _mm512_loadu_pd(URM + i), up = _mm512_loadu_pd(urp + i);
-        const __m512d vm = _mm512_loadu_pd(vrm + i), vp = _mm512_loadu_pd(vrp + i);
-        /* u */
-        const __m512d dxu = vcurv8(um1, u0, u1), dyu = vcurv8(w0, u0, up);
-        const __m512d tu = _mm512_add_pd(u0, u1);
-        const __m512d fxr = vface8(tu, tu, dxu, vcurv8(u0, u1, u2), ck2);
-        const __m512d fxl = lane_shift8(pfx, fxr);
-        const __m512d fyh = vface8(_mm512_add_pd(_mm512_loadu_pd(vrp + i - 1), vp),
-                                   _mm512_add_pd(u0, up), dyu, vcurv8(u0, up, _mm512_loadu_pd(urp2 + i)), ck2);
-        pfx = fxr;
-        _mm512_storeu_pd(FYH + i, fyh);
-        vfinish8(fxr, fxl, fyh, FYL + i, u0, _mm512_add_pd(dxu, dyu), nuhr + i, rur + i, ih4, idt, hnu, c_new, c_old);
-        /* v */
-        const __m512d dxv = vcurv8(vm1, v0, v1), dyv = vcurv8(vm, v0, vp);
-        const __m512d gx1 = vface8(_mm512_add_pd(_mm512_loadu_pd(URM + i + 1), u1), _mm512_add_pd(v0, v1), dxv,
-                                   vcurv8(v0, v1, v2), ck2);
-        const __m512d gx0 = lane_shift8(pgx, gx1);
-        const __m512d tv = _mm512_add_pd(v0, vp);
-        const __m512d gyh = vface8(tv, tv, dyv, vcurv8(v0, vp, _mm512_loadu_pd(vrp2 + i)), ck2);
-        pgx = gx1;
-        _mm512_storeu_pd(GYH + i, gyh);
-        vfinish8(gx1, gx0, gyh, GYL + i, v0, _mm512_add_pd(dxv, dyv), nvhr + i, rvr + i, ih4, idt, hnu, c_new, c_old);
-    }
-    *umax = row_absmax_bits8(U, nv, *umax);
-    *vmax = row_absmax_bits8(V, nv, *vmax);
-    return nv;
+    return _mm512_broadcastsd_pd(_mm512_castpd512_pd128(a));
 }
+
+/* row_fused on the first W⌊n/W⌋ points, W at a time (row_fused_4: AVX2, W = 4; row_fused_8:
+ * AVX-512, W = 8; one body, ROW_FUSED_VEC, with the helpers of each width), with each x-face
+ * flux computed once: the flux through the left face of a point is the one through the right
+ * face of its left neighbour, moved over one lane from the vector before (the scalar loop
+ * computes both, which vectorises without lane moves but costs two of its six fluxes again).
+ * The upwind second differences of the u-flux through the right x-face and of both y-fluxes are
+ * the Laplacian's second differences, so the Laplacian is their sum; max|u|, max|v| are taken
+ * in a second loop over the row (in L1), which leaves the main loop registers enough for its
+ * constants (AVX2 has 16). Both widths do the same operations in the same order, so they give
+ * the same numbers bit for bit. Same arguments as row_fused but VP, which is vrp here (the rows
+ * are read in place); returns the number of points done (the caller does the rest). */
+#define ROW_FUSED_VEC(W, VT, P, TARGET)                                                                          \
+    __attribute__((TARGET, noinline)) static ptrdiff_t row_fused_##W(                                            \
+        ptrdiff_t n, const double *restrict U, const double *restrict V, const double *restrict URM,            \
+        const double *restrict urp, const double *restrict urp2, const double *restrict vrm,                    \
+        const double *restrict vrp, const double *restrict vrp2, const double *restrict FYL,                    \
+        const double *restrict GYL, double *restrict FYH, double *restrict GYH, double *restrict nuhr,          \
+        double *restrict nvhr, double ih4_, double idt_, double hnu_, double c_new_, double c_old_,             \
+        double ck2_, double *restrict rur, double *restrict rvr, int64_t *umax, int64_t *vmax)                  \
+    {                                                                                                            \
+        const ptrdiff_t nv = n & ~(ptrdiff_t)(W - 1);                                                            \
+        if (nv == 0)                                                                                             \
+            return 0;                                                                                            \
+        const VT ck2 = P##_set1_pd(ck2_), ih4 = P##_set1_pd(ih4_), idt = P##_set1_pd(idt_);                      \
+        const VT hnu = P##_set1_pd(hnu_), c_new = P##_set1_pd(c_new_), c_old = P##_set1_pd(c_old_);              \
+        /* pfx, pgx: the "vector before" point 0 as lane_shift reads it; only its last lane is used, */         \
+        /* the flux through the left x-face of point 0 */                                                        \
+        VT pfx, pgx;                                                                                             \
+        {                                                                                                        \
+            const VT um2 = P##_loadu_pd(U - 2), um1 = P##_loadu_pd(U - 1), u0 = P##_loadu_pd(U);                  \
+            const VT u1 = P##_loadu_pd(U + 1);                                                                   \
+            const VT vm2 = P##_loadu_pd(V - 2), vm1 = P##_loadu_pd(V - 1), v0 = P##_loadu_pd(V);                  \
+            const VT v1 = P##_loadu_pd(V + 1), w0 = P##_loadu_pd(URM);                                           \
+            const VT t = P##_add_pd(um1, u0);                                                                    \
+            const VT fxl = vface_##W(t, t, vcurv_##W(um2, um1, u0), vcurv_##W(um1, u0, u1), ck2);                 \
+            const VT gx0 = vface_##W(P##_add_pd(w0, u0), P##_add_pd(vm1, v0), vcurv_##W(vm2, vm1, v0),            \
+                                     vcurv_##W(vm1, v0, v1), ck2);                                               \
+            pfx = bcast0_##W(fxl);                                                                               \
+            pgx = bcast0_##W(gx0);                                                                               \
+        }                                                                                                        \
+        for (ptrdiff_t i = 0; i < nv; i += W) {                                                                  \
+            const VT um1 = P##_loadu_pd(U + i - 1), u0 = P##_loadu_pd(U + i);                                    \
+            const VT u1 = P##_loadu_pd(U + i + 1), u2 = P##_loadu_pd(U + i + 2);                                 \
+            const VT vm1 = P##_loadu_pd(V + i - 1), v0 = P##_loadu_pd(V + i);                                    \
+            const VT v1 = P##_loadu_pd(V + i + 1), v2 = P##_loadu_pd(V + i + 2);                                 \
+            const VT w0 = P##_loadu_pd(URM + i), up = P##_loadu_pd(urp + i);                                     \
+            const VT vm = P##_loadu_pd(vrm + i), vp = P##_loadu_pd(vrp + i);                                     \
+            /* u */                                                                                              \
+            const VT dxu = vcurv_##W(um1, u0, u1), dyu = vcurv_##W(w0, u0, up);                                  \
+            const VT tu = P##_add_pd(u0, u1);                                                                    \
+            const VT fxr = vface_##W(tu, tu, dxu, vcurv_##W(u0, u1, u2), ck2);                                   \
+            const VT fxl = lane_shift_##W(pfx, fxr);                                                             \
+            const VT fyh = vface_##W(P##_add_pd(P##_loadu_pd(vrp + i - 1), vp), P##_add_pd(u0, up), dyu,          \
+                                     vcurv_##W(u0, up, P##_loadu_pd(urp2 + i)), ck2);                            \
+            pfx = fxr;                                                                                           \
+            P##_storeu_pd(FYH + i, fyh);                                                                         \
+            vfinish_##W(fxr, fxl, fyh, FYL + i, u0, P##_add_pd(dxu, dyu), nuhr + i, rur + i, ih4, idt, hnu,       \
+                        c_new, c_old);                                                                           \
+            /* v */                                                                                              \
+            const VT dxv = vcurv_##W(vm1, v0, v1), dyv = vcurv_##W(vm, v0, vp);                                  \
+            const VT gx1 = vface_##W(P##_add_pd(P##_loadu_pd(URM + i + 1), u1), P##_add_pd(v0, v1), dxv,          \
+                                     vcurv_##W(v0, v1, v2), ck2);                                                \
+            const VT gx0 = lane_shift_##W(pgx, gx1);                                                             \
+            const VT tv = P##_add_pd(v0, vp);                                                                    \
+            const VT gyh = vface_##W(tv, tv, dyv, vcurv_##W(v0, vp, P##_loadu_pd(vrp2 + i)), ck2);               \
+            pgx = gx1;                                                                                           \
+            P##_storeu_pd(GYH + i, gyh);                                                                         \
+            vfinish_##W(gx1, gx0, gyh, GYL + i, v0, P##_add_pd(dxv, dyv), nvhr + i, rvr + i, ih4, idt, hnu,       \
+                        c_new, c_old);                                                                           \
+        }                                                                                                        \
+        *umax = row_absmax_bits_##W(U, nv, *umax);                                                               \
+        *vmax = row_absmax_bits_##W(V, nv, *vmax);                                                               \
+        return nv;                                                                                               \
+    }
+
+ROW_FUSED_VEC(4, __m256d, _mm256, AVX2_TARGET)
+ROW_FUSED_VEC(8, __m512d, _mm512, AVX512_TARGET)
 #endif
 
 /* Where the pass's arrays lie in memory. A load whose address agrees in its low 12 bits with
@@ -463,7 +425,7 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
             ptrdiff_t done = 0;
 #if DISPATCH_AVX2
             if (vec == 2 && part == 0)
-                done = row_fused_avx512(n, U, V, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0,
+                done = row_fused_8(n, U, V, URM, urp + i0, urp2 + i0, vrm + i0, vrp + i0, vrp2 + i0,
                                         fylo + i0, gylo + i0, fyhi + i0, gyhi + i0, nuhr + i0, nvhr + i0, ih4, idt,
                                         hnu, c_new, c_old, ck2, rur + i0, rvr + i0, &umax, &vmax);
             if (vec && part == 0) {
@@ -471,7 +433,7 @@ static inline __attribute__((always_inline)) void explicit_rhs_body(int ny, int 
                  * a time, so that every point but the edge columns' gets the vector arithmetic
                  * (the scalar loop's Laplacian sums in another order: round-off apart) */
                 const ptrdiff_t a = i0 + done;
-                done += row_fused_avx2(n - done, U + done, V + done, URM + done, urp + a, urp2 + a, vrm + a,
+                done += row_fused_4(n - done, U + done, V + done, URM + done, urp + a, urp2 + a, vrm + a,
                                        vrp + a, vrp2 + a, fylo + a, gylo + a, fyhi + a, gyhi + a, nuhr + a,
                                        nvhr + a, ih4, idt, hnu, c_new, c_old, ck2, rur + a, rvr + a, &umax, &vmax);
             }
