@@ -184,6 +184,14 @@ def variants137():
     return out
 
 
+def split_variants137(var):
+    """From :func:`variants137`'s list: (the analyze() dict of the run with c = 0.01, or None
+    where it is not stored; the entries of the stored :data:`VARIANTS`), told apart by folder."""
+    norm = os.path.normpath
+    ref = next((a for _, a, d in var if norm(d) == norm(os.path.join(BEND_ROOT, "VLWs"))), None)
+    return ref, [v for v in var if norm(os.path.dirname(norm(v[2]))) == norm(VARIANT_ROOT)]
+
+
 def missing_variants137():
     """[(label, configuration file in dev/swimming)] of the :data:`VARIANTS` with no stored run."""
     return [(label, cfg) for name, label, cfg, _, _ in VARIANTS
