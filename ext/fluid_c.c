@@ -156,10 +156,13 @@ static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vface_4(__m256
 }
 
 /* qm − 2 q0 + q1, as face4 computes it */
-static inline __attribute__((always_inline, AVX2_TARGET)) __m256d vcurv_4(__m256d qm, __m256d q0, __m256d q1)
-{
-    return _mm256_add_pd(_mm256_fnmadd_pd(_mm256_set1_pd(2.0), q0, qm), q1);
-}
+#define VCURV(W, VT, P, TARGET)                                                                                \
+    static inline __attribute__((always_inline, TARGET)) VT vcurv_##W(VT qm, VT q0, VT q1)                     \
+    {                                                                                                          \
+        return P##_add_pd(P##_fnmadd_pd(P##_set1_pd(2.0), q0, qm), q1);                                         \
+    }
+VCURV(4, __m256d, _mm256, AVX2_TARGET)
+VCURV(8, __m512d, _mm512, AVX512_TARGET)
 
 /* [p3, c0, c1, c2]: the values of the four points to the left of c's, from the previous vector p */
 static inline __attribute__((always_inline, AVX2_TARGET)) __m256d lane_shift_4(__m256d p, __m256d c)
@@ -186,19 +189,22 @@ static inline __attribute__((always_inline, AVX2_TARGET)) int64_t row_absmax_bit
     return m;
 }
 
-/* The rest of one component at four points, from its fluxes (×4: through the right and left
+/* The rest of one component at W points (vfinish_4: AVX2, vfinish_8: AVX-512), from its fluxes (×4: through the right and left
  * x-faces, the upper y-face; the lower y-face's from the row before at fyl), its value q0 and
  * Laplacian sum lap: N = (fr − fl + fyh − fyl)/(4h) into the history nh (whose old N it reads
  * first) and r = q0/dt + (ν/2) lap/h² − c_new N − c_old N_old into r. */
-static inline __attribute__((always_inline, AVX2_TARGET)) void vfinish_4(
-    __m256d fr, __m256d fl, __m256d fyh, const double *fyl, __m256d q0, __m256d lap, double *nh, double *r,
-    __m256d ih4, __m256d idt, __m256d hnu, __m256d c_new, __m256d c_old)
-{
-    const __m256d nl = _mm256_mul_pd(_mm256_sub_pd(_mm256_add_pd(_mm256_sub_pd(fr, fl), fyh), _mm256_loadu_pd(fyl)), ih4);
-    const __m256d e = _mm256_fmsub_pd(q0, idt, _mm256_mul_pd(c_old, _mm256_loadu_pd(nh)));
-    _mm256_storeu_pd(r, _mm256_fnmadd_pd(c_new, nl, _mm256_fmadd_pd(hnu, lap, e)));
-    _mm256_storeu_pd(nh, nl);
-}
+#define VFINISH(W, VT, P, TARGET)                                                                              \
+    static inline __attribute__((always_inline, TARGET)) void vfinish_##W(                                     \
+        VT fr, VT fl, VT fyh, const double *fyl, VT q0, VT lap, double *nh, double *r, VT ih4, VT idt, VT hnu,   \
+        VT c_new, VT c_old)                                                                                      \
+    {                                                                                                            \
+        const VT nl = P##_mul_pd(P##_sub_pd(P##_add_pd(P##_sub_pd(fr, fl), fyh), P##_loadu_pd(fyl)), ih4);        \
+        const VT e = P##_fmsub_pd(q0, idt, P##_mul_pd(c_old, P##_loadu_pd(nh)));                                 \
+        P##_storeu_pd(r, P##_fnmadd_pd(c_new, nl, P##_fmadd_pd(hnu, lap, e)));                                   \
+        P##_storeu_pd(nh, nl);                                                                                   \
+    }
+VFINISH(4, __m256d, _mm256, AVX2_TARGET)
+VFINISH(8, __m512d, _mm512, AVX512_TARGET)
 
 /* every lane = lane 0 */
 static inline __attribute__((always_inline, AVX2_TARGET)) __m256d bcast0_4(__m256d a)
@@ -215,11 +221,6 @@ static inline __attribute__((always_inline, AVX512_TARGET)) __m512d vface_8(__m5
     return _mm512_mul_pd(s, _mm512_fnmadd_pd(ck2, d, t));
 }
 
-static inline __attribute__((always_inline, AVX512_TARGET)) __m512d vcurv_8(__m512d qm, __m512d q0, __m512d q1)
-{
-    return _mm512_add_pd(_mm512_fnmadd_pd(_mm512_set1_pd(2.0), q0, qm), q1);
-}
-
 /* [p7, c0, …, c6] */
 static inline __attribute__((always_inline, AVX512_TARGET)) __m512d lane_shift_8(__m512d p, __m512d c)
 {
@@ -234,16 +235,6 @@ static inline __attribute__((always_inline, AVX512_TARGET)) int64_t row_absmax_b
         acc = _mm512_max_epi64(acc, _mm512_and_si512(_mm512_castpd_si512(_mm512_loadu_pd(q + i)), mask));
     const int64_t r = _mm512_reduce_max_epi64(acc);
     return r > m ? r : m;
-}
-
-static inline __attribute__((always_inline, AVX512_TARGET)) void vfinish_8(
-    __m512d fr, __m512d fl, __m512d fyh, const double *fyl, __m512d q0, __m512d lap, double *nh, double *r,
-    __m512d ih4, __m512d idt, __m512d hnu, __m512d c_new, __m512d c_old)
-{
-    const __m512d nl = _mm512_mul_pd(_mm512_sub_pd(_mm512_add_pd(_mm512_sub_pd(fr, fl), fyh), _mm512_loadu_pd(fyl)), ih4);
-    const __m512d e = _mm512_fmsub_pd(q0, idt, _mm512_mul_pd(c_old, _mm512_loadu_pd(nh)));
-    _mm512_storeu_pd(r, _mm512_fnmadd_pd(c_new, nl, _mm512_fmadd_pd(hnu, lap, e)));
-    _mm512_storeu_pd(nh, nl);
 }
 
 /* every lane = lane 0 */
