@@ -33,6 +33,7 @@ The hot loops are Cython (``lampreyib._fluid``); :func:`explicit_rhs_numpy` and
 """
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -269,8 +270,8 @@ class ReusePool:
     nothing outside the pool still refers to it or to its memory, else a new one. A caller that
     keeps the solver's old u (a recorder, a user's script, the integrator's u^n within a step)
     keeps it intact; with nobody keeping them, the step writes into the arrays of two steps
-    before, which are still mapped and in cache. A new array each step took about 10 % of a
-    paper-grid step on a 2-core Intel Xeon (``lampreyib bench fluid``, interleaved A/B)."""
+    before, which are still mapped and in cache (1–3 % of a paper-grid step on a 2-core Intel
+    Xeon, interleaved A/B of the bench's integrator against a new array every step)."""
 
     def __init__(self, shape, offset, keep=3):
         self.shape = tuple(shape)
@@ -279,8 +280,6 @@ class ReusePool:
         self._arrays = []
 
     def take(self):
-        import sys
-
         arrays = self._arrays   # the least recently handed out first
         for k in range(len(arrays)):
             a = arrays[k]   # (not enumerate, whose cached result tuple holds one more reference)
