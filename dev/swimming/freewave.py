@@ -1,7 +1,10 @@
 """A prescribed travelling wave on the lamprey body, free to translate and rotate (self-propelled).
 
 usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU] [ROT] [H0] [KAPPA] [KERNEL]   (JSON=PATH also writes the
-record, hydro_json.py; KERNEL: a regularized delta of lampreyib.ib.KINDS, default peskin4)
+record, hydro_json.py; KERNEL: a regularized delta of lampreyib.ib.KINDS, default peskin4; DTFRAC=F sets
+dt = F times the stiffness limit, default 0.5; ENVELOPE=RUN/run.h5 replaces the linear envelope by that run's
+measured one, half its peak-to-peak lateral excursion over 6-10 s along the body, times ENVSCALE (AMP_L and H0
+are then unused))
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
 arclength so the midline keeps its length; lateral nodes at +-w(s)/2 along the normal.
@@ -9,7 +12,7 @@ The shape is tethered by stiff targets whose mean position and orientation follo
 body's own (a least-squares rigid fit), so the tethers apply no net force or torque.
 2D self-propelled swimmers with this kind of wave reach 0.5-0.8 of the wave speed.
 """
-import sys, time
+import os, sys, time
 import numpy as np
 from scipy.fft import next_fast_len
 from lampreyib.fluid import Grid, FluidSolver
@@ -35,10 +38,31 @@ xh = X0[:, 0].min(); ym = X0[:nm, 1].mean()
 s_n = X0[:, 0] - xh; off = X0[:, 1] - ym
 sg = np.linspace(0, L, 4001)
 
+ENVELOPE = os.environ.get("ENVELOPE")   # a run's run.h5: its measured amplitude envelope instead of the linear one
+ENVSCALE = float(os.environ.get("ENVSCALE", "1"))
+env_s = env_half = None
+if ENVELOPE:
+    import h5py
+    with h5py.File(ENVELOPE, "r") as f5:
+        Xr = f5["nodes/X"][:].astype(float); tr = f5["nodes/t"][:]
+    Xr = Xr[(tr >= 6.0) & (tr < 10.0)]
+    cr = Xr.mean(1); er = (cr[-1] - cr[0]) / np.linalg.norm(cr[-1] - cr[0]); nr = np.array([-er[1], er[0]])
+    latr = (Xr - cr[:, None, :]) @ nr   # lateral offset from the centroid's straight path, per stored midline node
+    latr = latr - latr.mean(0)
+    env_half = ENVSCALE * 0.5 * (latr.max(0) - latr.min(0)) / L   # half the peak-to-peak excursion, in L
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Xr, axis=1), axis=2).mean(0))])
+    env_s = arc / arc[-1]   # stored nodes' arclength fraction (mean over frames)
+    amp = float(env_half[-1])
+
+
 def shape(t):
-    A = amp * L * (H0 + (1 - H0) * sg / L)
     k = 2 * np.pi / (lam * L)
-    dyds = A * k * np.cos(k * sg - 2 * np.pi * t) + amp * (1 - H0) * np.sin(k * sg - 2 * np.pi * t)
+    if env_half is not None:
+        A = L * np.interp(sg / L, env_s, env_half)
+        dyds = np.gradient(A * np.sin(k * sg - 2 * np.pi * t), sg)
+    else:
+        A = amp * L * (H0 + (1 - H0) * sg / L)
+        dyds = A * k * np.cos(k * sg - 2 * np.pi * t) + amp * (1 - H0) * np.sin(k * sg - 2 * np.pi * t)
     th = np.arctan(dyds)
     ds = np.diff(sg)
     xm = np.concatenate([[0], np.cumsum(0.5 * (np.cos(th[1:]) + np.cos(th[:-1])) * ds)])
@@ -50,7 +74,8 @@ def shape(t):
 P0 = shape(0.0)
 P0 += np.array([6 * L, 0.5 * g.Ly]) - P0.mean(0)
 st = Structure(P0.copy()); st.add_targets(np.arange(st.n_nodes), Kt, P0.copy())
-dtc, _ = stiffness_dt_limit(g, st, P0); dt = 0.5 * dtc
+DTFRAC = float(os.environ.get("DTFRAC", "0.5"))   # dt as a fraction of the stiffness limit
+dtc, _ = stiffness_dt_limit(g, st, P0); dt = DTFRAC * dtc
 ROT = int(a[7]) if len(a) > 7 else 1   # 1: orientation free (torque-free tethers); 0: fixed
 
 def ff(t, Xh, V):
@@ -66,6 +91,7 @@ def ff(t, Xh, V):
 
 last_ang = [0.0]   # the body's rotation from its start (rad), from the targets' rigid fit
 ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff, kind=kernel)
+print(f"envelope (half, L) at s = 0, 0.25, 0.5, 0.75, 1: {np.round(np.interp([0, .25, .5, .75, 1], env_s, env_half), 4) if ENVELOPE else 'linear'}", flush=True)
 print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu} kappa {kappa:.4g} kernel {kernel}", flush=True)
 t0 = time.time(); xs = []; ts = []; err = []; angs = []
 while ibi.t < T:
@@ -98,6 +124,9 @@ hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_
                   "rho": 1.0, "kappa": kappa, "rotation_free": bool(ROT), "dt": dt, "L_cm": L,
                   # (written only when not the default, so that the earlier records read the same)
                   **({"kernel": kernel} if kernel != "peskin4" else {}),
+                  **({"dt_fraction": DTFRAC} if DTFRAC != 0.5 else {}),
+                  **({"envelope_from": ENVELOPE, "envelope_scale": ENVSCALE, "envelope_s": env_s.tolist(),
+                      "envelope_half_L": env_half.tolist()} if ENVELOPE else {}),
                   "body": "build_body() defaults; midline y = A(s) sin(2 pi (s/lambda - t)), A = amp L (H0 + (1 - H0) s/L)"},
                  {"t0": bins, "width_s": 0.5, "U_Ls": speeds,
                   "tracking_rms_cm": float(np.mean(err[len(err) // 2:])),
