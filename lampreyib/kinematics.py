@@ -76,6 +76,35 @@ def tail_amplitude(t, tail, com, direction, t0, t1, period=1.0):
     return float(np.mean(amps))
 
 
+def amplitude_envelope(t, Xm, t0, t1, com=None, direction=None, period=1.0):
+    """The lateral amplitude envelope along the body: for every node of ``Xm`` (frames, n, 2),
+    max − min of its lateral excursion (normal to ``direction``, relative to the centre of mass),
+    per cycle in [t0, t1], averaged over the cycles, as :func:`tail_amplitude` does for the tail
+    tip (so its last entry is the tail-beat amplitude A when the tail is the last node).
+
+    Returns (s, A): each node's arclength as a fraction of the body's length (mean over the
+    window's frames) and its peak-to-peak excursion (the unit of ``Xm``). ``com`` defaults to
+    the mean node position, ``direction`` to the unit direction of the com's displacement over
+    [t0, t1] (:func:`speed`)."""
+    t, Xm = _check(t, Xm)
+    com = centre_of_mass(Xm) if com is None else np.asarray(com, float)
+    if direction is None:
+        _, direction = speed(t, com, t0, t1)
+    n = np.array([-direction[1], direction[0]])
+    lat = (Xm - com[:, None, :]) @ n
+    amps = []
+    k = 0
+    while t0 + (k + 1) * period <= t1 + 1e-9:
+        sel = window(t, t0 + k * period, t0 + (k + 1) * period)
+        amps.append(lat[sel].max(axis=0) - lat[sel].min(axis=0))
+        k += 1
+    if not amps:
+        raise LampreyError(f"the window {t0:g}–{t1:g} s holds no whole cycle of {period:g} s")
+    sel = window(t, t0, t1)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Xm[sel], axis=1), axis=2).mean(axis=0))])
+    return arc / arc[-1], np.mean(amps, axis=0)
+
+
 def curvature(X, n=None, window=None):
     """Signed curvature κ (frames, m) and arclength s (frames, m) of polylines X (frames, k, 2).
 

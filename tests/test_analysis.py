@@ -31,6 +31,33 @@ def test_speed_amplitude_strouhal_reynolds():
     assert out["direction"] == pytest.approx([1.0, 0.0], abs=1e-9)
 
 
+@pytest.mark.parametrize("lam_L", [1.0, 0.8])
+def test_amplitude_envelope_of_a_travelling_wave(lam_L):
+    """y = a(s) sin(2π(s/λ − t)) with a growing envelope: relative to the centre of mass (the mean
+    node, which sways with mean_s[a e^{iφ}]) each node sweeps 2 |a(s) e^{iφ(s)} − mean_s[a e^{iφ}]|
+    peak to peak, φ = 2πs/λ; the last node's value is the tail-beat amplitude."""
+    lam = lam_L * L
+    t, X = travelling_wave(lam=lam, fps=400)
+    s = np.linspace(0, L, X.shape[1])
+    z = (0.02 * L + 0.04 * s) * np.exp(2j * np.pi * s / lam)
+    want = 2 * np.abs(z - z.mean())
+    frac, A = kin.amplitude_envelope(t, X, 1.0, 4.0)
+    # arclength along the wavy midline, from the analytic slope y_s (each frame, then their mean)
+    k = 2 * np.pi / lam
+    ph = k * s[None, :] - 2 * np.pi * t[(t >= 1.0 - 1e-9) & (t <= 4.0 + 1e-9), None]
+    ys = 0.04 * np.sin(ph) + (0.02 * L + 0.04 * s) * k * np.cos(ph)
+    g = np.sqrt(1 + ys ** 2)
+    arc = np.concatenate([np.zeros((g.shape[0], 1)), np.cumsum(0.5 * (g[:, 1:] + g[:, :-1]) * np.diff(s), 1)], 1)
+    assert frac == pytest.approx(arc.mean(0) / arc.mean(0)[-1], abs=1e-5)
+    assert np.max(np.abs(frac - s / L)) > 1e-3   # (the wave's arclength is not s: the check has teeth)
+    # sampling a sinusoid at 400 frames per period misses its extremes by at most 1 − cos(π/400)
+    assert np.max(np.abs(A - want)) <= 1e-4 * want.max()
+    tail = kin.tail_amplitude(t, X[:, -1], X.mean(1), np.array([1.0, 0.0]), 1.0, 4.0)
+    assert A[-1] == pytest.approx(tail, rel=1e-12)
+    with pytest.raises(LampreyError, match="no whole cycle"):
+        kin.amplitude_envelope(t, X, 1.0, 1.5)
+
+
 @pytest.mark.parametrize("lam_L,f", [(0.8, 1.0), (0.67, 1.0), (1.0, 0.8)])
 def test_wavelength_and_wave_speed(lam_L, f):
     """A small-amplitude travelling wave (arclength ≈ x-extent): wavelength and wave speed λf

@@ -3,7 +3,7 @@
 usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU] [ROT] [H0] [KAPPA] [KERNEL]   (JSON=PATH also writes the
 record, hydro_json.py; KERNEL: a regularized delta of lampreyib.ib.KINDS, default peskin4; DTFRAC=F sets
 dt = F times the stiffness limit, default 0.5; ENVELOPE=RUN/run.h5 replaces the linear envelope by that run's
-measured one, half its peak-to-peak lateral excursion over 6-10 s along the body, times ENVSCALE (AMP_L and H0
+measured one, half its peak-to-peak lateral excursion along the body over 6-10 s (kinematics.amplitude_envelope), times ENVSCALE (AMP_L and H0
 are then unused))
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
@@ -45,13 +45,12 @@ if ENVELOPE:
     import h5py
     with h5py.File(ENVELOPE, "r") as f5:
         Xr = f5["nodes/X"][:].astype(float); tr = f5["nodes/t"][:]
-    Xr = Xr[(tr >= 6.0) & (tr < 10.0)]
-    cr = Xr.mean(1); er = (cr[-1] - cr[0]) / np.linalg.norm(cr[-1] - cr[0]); nr = np.array([-er[1], er[0]])
-    latr = (Xr - cr[:, None, :]) @ nr   # lateral offset from the centroid's straight path, per stored midline node
-    latr = latr - latr.mean(0)
-    env_half = ENVSCALE * 0.5 * (latr.max(0) - latr.min(0)) / L   # half the peak-to-peak excursion, in L
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Xr, axis=1), axis=2).mean(0))])
-    env_s = arc / arc[-1]   # stored nodes' arclength fraction (mean over frames)
+        te, ce = f5["energy/t"][:], f5["energy/com"][:]
+    from lampreyib.kinematics import amplitude_envelope
+    # relative to the run's (width-weighted) centre of mass, as lampreyib analyze measures A_L
+    com_r = np.column_stack([np.interp(tr, te, ce[:, 0]), np.interp(tr, te, ce[:, 1])])
+    env_s, env_pp = amplitude_envelope(tr, Xr, 6.0, 10.0, com=com_r)   # per node, peak to peak, mean of 4 cycles
+    env_half = ENVSCALE * 0.5 * env_pp / L
     amp = float(env_half[-1])
 
 
