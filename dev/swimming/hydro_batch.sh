@@ -13,6 +13,8 @@ PY=${PY:-python}
 D=figures/data/hydro
 mkdir -p $D
 run() { name=$1; shift; [ -f $D/$name.json ] || [ -f $D/$name.log ] && return; echo "$name: $*"; JSON=$D/$name.json $PY "$@" > $D/$name.log 2>&1; }
+# runenv NAME "VAR=VALUE ..." ARGS: the same, with those environment variables set (freewave.py's ENVELOPE, ENVSCALE)
+runenv() { name=$1; vars=$2; shift 2; [ -f $D/$name.json ] || [ -f $D/$name.log ] && return; echo "$name: $vars $*"; env $vars JSON=$D/$name.json $PY "$@" > $D/$name.log 2>&1; }
 run tow_nx256 dev/swimming/tow.py 256 6.283 6
 run tow_nx512 dev/swimming/tow.py 512 6.283 6
 run tow_nx256_mu0.001 dev/swimming/tow.py 256 6.283 6 1e5 0.001
@@ -28,4 +30,11 @@ run tow_nx1024_mu0.001 dev/swimming/tow.py 1024 6.283 6 1e5 0.001
 run wave_nx2048 dev/swimming/freewave.py 2048 8 1e5 0.12 0.8 0.01 1
 run wave_nx1024_kappa1 dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1 0.030303030303030304 1.0
 run wave_nx512_peskin3 dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1 0.030303030303030304 0.3333333333333333 peskin3
+# the prescribed wave with the amplitude envelope that the muscles give VLWσ on L/137 (its stored 10-s run,
+# 6-10 s; kinematics.amplitude_envelope), as measured and scaled to the linear envelope's tail amplitude
+E=figures/data/spine137/VLWs/run.h5
+runenv wave_nx1024_envVLWs "ENVELOPE=$E" dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1
+runenv wave_nx1024_envVLWs_x1.27 "ENVELOPE=$E ENVSCALE=1.271" dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1
+runenv wave_nx512_envVLWs "ENVELOPE=$E" dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1
+runenv wave_nx512_envVLWs_x1.27 "ENVELOPE=$E ENVSCALE=1.271" dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1
 echo done
