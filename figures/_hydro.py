@@ -47,19 +47,39 @@ def turn(rec):
 def changes(rec):
     """What a run changes against the batch's defaults: a tuple of 'mu' (a viscosity other than
     0.01 P), 'kappa' (an advection scheme other than κ = 1/3) and 'kernel' (a regularized delta
-    other than peskin4), empty for a default run."""
+    other than peskin4) and 'envelope' (a stored run's measured amplitude envelope, freewave.py's
+    ENVELOPE, in place of the linear one), empty for a default run."""
     c = rec["config"]
     return tuple(k for k, off in (("mu", abs(c["mu"] - 0.01) > 1e-12),
                                   ("kappa", abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9),
-                                  ("kernel", c.get("kernel", "peskin4") != "peskin4")) if off)
+                                  ("kernel", c.get("kernel", "peskin4") != "peskin4"),
+                                  ("envelope", "envelope_from" in c)) if off)
 
 
 def label(rec):
     c = rec["config"]
     words = {"mu": f"μ = {c['mu']:g} P", "kappa": f"κ = {c.get('kappa', 1 / 3):g} (centred)",
-             "kernel": f"{c.get('kernel')} delta"}
+             "kernel": f"{c.get('kernel')} delta",
+             "envelope": f"{envelope_name(c)}'s envelope" + (f" × {c['envelope_scale']:g}"
+                                                             if c.get("envelope_scale", 1) != 1 else "")}
     extra = [words[k] for k in changes(rec)]
     return f"h = L/{c['L_cm'] / c['h_cm']:.0f}" + (", " + ", ".join(extra) if extra else "")
+
+
+def envelope_name(c):
+    """'VLWσ (L/137)' for a record whose envelope came from figures/data/spine137/VLWs."""
+    d = os.path.basename(os.path.dirname(c["envelope_from"])) if c["envelope_from"].endswith(".h5") \
+        else os.path.basename(c["envelope_from"].rstrip("/"))
+    return d.replace("s", "σ") if d.endswith("s") and d[:-1].isupper() else d
+
+
+def envelope_of(c):
+    """(s, A): the prescribed wave's amplitude envelope, peak to peak in body lengths, along the
+    body's arclength fraction s: the stored run's (times the scale) or the linear one."""
+    if "envelope_from" in c:
+        return np.asarray(c["envelope_s"]), 2 * np.asarray(c["envelope_half_L"])
+    s = np.linspace(0, 1, 101)
+    return s, 2 * c["amp_L"] * (c["head_amp_fraction"] + (1 - c["head_amp_fraction"]) * s)
 
 
 def _of_kind(recs, kind):

@@ -89,6 +89,28 @@ def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
     return out
 
 
+def envelope(run_dir, skip_cycles=6, t0=None, t1=None):
+    """The amplitude envelope of a stored run over the window of :func:`analyze`: (s, A_L), each
+    stored midline node's arclength as a fraction of the body's length and its peak-to-peak lateral
+    excursion in body lengths, about the width-weighted centre of mass and normal to the swimming
+    direction (:func:`lampreyib.kinematics.amplitude_envelope`). Its last entry is the run's
+    ``A_L``."""
+    run = Run(run_dir)
+    if not run.metadata:
+        raise LampreyError(f"{run_dir}: the run has not finished (no run.h5); analyse it when it is done")
+    period = run.config["activation"]["period"]
+    nodes, energy = run["nodes"], run["energy"]
+    tn = np.asarray(nodes["t"])
+    w0, w1 = analysis_window(float(tn[-1]), period, skip_cycles)
+    t0 = w0 if t0 is None else t0
+    t1 = w1 if t1 is None else t1
+    te = energy["t"]
+    com = np.column_stack([np.interp(tn, te, energy["com"][:, 0]), np.interp(tn, te, energy["com"][:, 1])])
+    Xm = np.asarray(nodes["X"])[:, np.asarray(run["static"]["midline"]), :]
+    s, A = kin.amplitude_envelope(tn, Xm, t0, t1, com=com, period=period)
+    return s, A / run.metadata["length"]
+
+
 def _split(ws, name, i0, i1, omega, dur, U, mass):
     """W_pos_<name>, W_neg_<name> and the CoT they give (CoT_<name>), where the run has that
     split: 'mrate', the split at the length rate the muscles see (see

@@ -361,7 +361,7 @@ def test_hydro_records_are_what_the_book_says():
     configuration (to 1e-12); the drag is positive once the ramp is over (the fluid resists a
     body towed through it at constant speed); and the prescribed-wave body followed the stated
     kinematics (rms tracking error below 1 % of the tail amplitude), so its speeds are those of
-    that wave."""
+    that wave; a wave with a stored run's envelope swam with that run's envelope as measured now."""
     recs = _hydro.load()
     if not recs:
         pytest.skip(f"no records under {HYDRO}")
@@ -381,6 +381,16 @@ def test_hydro_records_are_what_the_book_says():
             assert s["tracking_rms_cm"] < 0.01 * c["amp_L"] * c["L_cm"], (name, s["tracking_rms_cm"])
             xy = np.asarray(s["com_xy"])
             assert xy.shape == (len(s["com_t"]), 2) and np.all(np.isfinite(xy)), name
+            if "envelope_from" in c:
+                # the envelope it swam with is the named stored run's, as lampreyib.analysis
+                # measures it now, times the stated scale; its tail entry is the record's amp_L
+                from lampreyib.analysis import envelope
+
+                src = os.path.join(os.path.dirname(FIGURES), c["envelope_from"])
+                es, eA = envelope(os.path.dirname(src) if src.endswith(".h5") else src)
+                assert np.allclose(c["envelope_s"], es, rtol=0, atol=1e-12), name
+                assert np.allclose(c["envelope_half_L"], c["envelope_scale"] * 0.5 * eA, rtol=1e-12, atol=0), name
+                assert c["amp_L"] == c["envelope_half_L"][-1], name
 
 
 def test_wave_measures_do_not_depend_on_the_weak_crest_guard():
@@ -499,3 +509,19 @@ def test_finer_grid_variants_change_one_entry_each():
         assert _flat(json.load(open(cfg))) == got, name
         assert r.provenance.get("git_commit") and r.provenance.get("wall_s", 0) > 0, name
     assert seen, f"{root} holds none of the variants"
+
+
+def test_envelope_of_a_stored_run_ends_at_its_tail_amplitude():
+    """lampreyib.analysis.envelope over analyze's window, about the same width-weighted centre of
+    mass and swimming direction: its tail entry is analyze's A_L (to round-off), its arclength
+    fractions run from 0 to 1, and every entry is a positive excursion of less than half a body
+    length (what the Body chapter's envelope figure draws)."""
+    from lampreyib.analysis import analyze, envelope
+
+    d = os.path.join(FIGURES, "data", "spine137", "VLWs")
+    if not os.path.exists(os.path.join(d, "run.h5")):
+        pytest.skip(f"no stored run at {d}")
+    s, A = envelope(d)
+    assert s[0] == 0 and s[-1] == pytest.approx(1.0, abs=1e-15) and np.all(np.diff(s) > 0)
+    assert A[-1] == pytest.approx(analyze(d)["A_L"], rel=1e-12)
+    assert np.all((A > 0) & (A < 0.5))

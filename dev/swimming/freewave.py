@@ -2,8 +2,9 @@
 
 usage: python freewave.py NX T [KT] [AMP_L] [LAMBDA_L] [MU] [ROT] [H0] [KAPPA] [KERNEL]   (JSON=PATH also writes the
 record, hydro_json.py; KERNEL: a regularized delta of lampreyib.ib.KINDS, default peskin4; DTFRAC=F sets
-dt = F times the stiffness limit, default 0.5; ENVELOPE=RUN/run.h5 replaces the linear envelope by that run's
-measured one, half its peak-to-peak lateral excursion along the body over 6-10 s (kinematics.amplitude_envelope), times ENVSCALE (AMP_L and H0
+dt = F times the stiffness limit, default 0.5; ENVELOPE=RUN (a stored run's folder or its run.h5) replaces the linear
+envelope by that run's measured one, half its peak-to-peak lateral excursion along the body over its analysis
+window (lampreyib.analysis.envelope), times ENVSCALE (AMP_L and H0
 are then unused))
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
@@ -42,15 +43,9 @@ ENVELOPE = os.environ.get("ENVELOPE")   # a run's run.h5: its measured amplitude
 ENVSCALE = float(os.environ.get("ENVSCALE", "1"))
 env_s = env_half = None
 if ENVELOPE:
-    import h5py
-    with h5py.File(ENVELOPE, "r") as f5:
-        Xr = f5["nodes/X"][:].astype(float); tr = f5["nodes/t"][:]
-        te, ce = f5["energy/t"][:], f5["energy/com"][:]
-    from lampreyib.kinematics import amplitude_envelope
-    # relative to the run's (width-weighted) centre of mass, as lampreyib analyze measures A_L
-    com_r = np.column_stack([np.interp(tr, te, ce[:, 0]), np.interp(tr, te, ce[:, 1])])
-    env_s, env_pp = amplitude_envelope(tr, Xr, 6.0, 10.0, com=com_r)   # per node, peak to peak, mean of 4 cycles
-    env_half = ENVSCALE * 0.5 * env_pp / L
+    from lampreyib.analysis import envelope   # about the run's width-weighted centre of mass, over 6-10 s
+    env_s, env_pp = envelope(os.path.dirname(ENVELOPE) if ENVELOPE.endswith(".h5") else ENVELOPE)
+    env_half = ENVSCALE * 0.5 * env_pp
     amp = float(env_half[-1])
 
 
