@@ -58,11 +58,11 @@ def changes(rec):
 
 def label(rec):
     c = rec["config"]
-    words = {"mu": f"μ = {c['mu']:g} P", "kappa": f"κ = {c.get('kappa', 1 / 3):g} (centred)",
-             "kernel": f"{c.get('kernel')} delta",
-             "envelope": f"{envelope_name(c)}'s envelope" + (f" × {c['envelope_scale']:g}"
-                                                             if c.get("envelope_scale", 1) != 1 else "")}
-    extra = [words[k] for k in changes(rec)]
+    words = {"mu": lambda: f"μ = {c['mu']:g} P", "kappa": lambda: f"κ = {c.get('kappa', 1 / 3):g} (centred)",
+             "kernel": lambda: f"{c.get('kernel')} delta",
+             "envelope": lambda: f"{envelope_name(c)}'s envelope" + (f" × {c['envelope_scale']:g}"
+                                                                     if c.get("envelope_scale", 1) != 1 else "")}
+    extra = [words[k]() for k in changes(rec)]
     return f"h = L/{c['L_cm'] / c['h_cm']:.0f}" + (", " + ", ".join(extra) if extra else "")
 
 

@@ -5,7 +5,9 @@ record, hydro_json.py; KERNEL: a regularized delta of lampreyib.ib.KINDS, defaul
 dt = F times the stiffness limit, default 0.5; ENVELOPE=RUN (a stored run's folder or its run.h5) replaces the linear
 envelope by that run's measured one, half its peak-to-peak lateral excursion along the body over its analysis
 window (lampreyib.analysis.envelope), times ENVSCALE (AMP_L and H0
-are then unused))
+are then unused); SHAPE=RUN prescribes that run's recorded midline shape instead, its tangent angle along the
+body frame by frame (linear in time between the stored frames, from t = 0), and its length (the spine's compression), with its orientation left to the
+tethers' rigid fit (AMP_L, LAMBDA_L and H0 unused))
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
 arclength so the midline keeps its length; lateral nodes at +-w(s)/2 along the normal.
@@ -49,16 +51,41 @@ if ENVELOPE:
     amp = float(env_half[-1])
 
 
+SHAPE = os.environ.get("SHAPE")   # a stored run: its recorded midline shape, frame by frame
+if SHAPE:
+    from lampreyib.store import Run
+    _rr = Run(os.path.dirname(SHAPE) if SHAPE.endswith(".h5") else SHAPE)
+    _Xs = np.asarray(_rr["nodes"]["X"], float)[:, np.asarray(_rr["static"]["midline"]), :]
+    shape_t = np.asarray(_rr["nodes"]["t"], float)
+    _seg = np.diff(_Xs, axis=1)
+    shape_th = np.unwrap(np.arctan2(_seg[..., 1], _seg[..., 0]), axis=1)
+    shape_th -= shape_th.mean(axis=1, keepdims=True)   # its orientation: the tethers' rigid fit sets the body's own
+    _arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(_seg, axis=2).mean(axis=0))])
+    shape_s = 0.5 * (_arc[1:] + _arc[:-1]) / _arc[-1]   # the segments' midpoints, as fractions of the length
+    # each frame's midline length over the rest length (the muscles compress the spine by 1-2 %)
+    shape_len = np.linalg.norm(_seg, axis=2).sum(axis=1) / L
+    from lampreyib.analysis import envelope
+    amp = 0.5 * float(envelope(_rr.dir)[1][-1])   # half its tail-beat amplitude A_L (the record's amp_L)
+
+
 def shape(t):
     k = 2 * np.pi / (lam * L)
-    if env_half is not None:
+    if SHAPE:
+        # the recorded tangent angle along the body, linear in time between the stored frames
+        i = int(np.clip(np.searchsorted(shape_t, t) - 1, 0, shape_t.size - 2))
+        w = float(np.clip((t - shape_t[i]) / (shape_t[i + 1] - shape_t[i]), 0.0, 1.0))
+        th = np.interp(sg / L, shape_s, (1 - w) * shape_th[i] + w * shape_th[i + 1])
+        stretch = (1 - w) * shape_len[i] + w * shape_len[i + 1]
+        dyds = None
+    elif env_half is not None:
         A = L * np.interp(sg / L, env_s, env_half)
         dyds = np.gradient(A * np.sin(k * sg - 2 * np.pi * t), sg)
     else:
         A = amp * L * (H0 + (1 - H0) * sg / L)
         dyds = A * k * np.cos(k * sg - 2 * np.pi * t) + amp * (1 - H0) * np.sin(k * sg - 2 * np.pi * t)
-    th = np.arctan(dyds)
-    ds = np.diff(sg)
+    if dyds is not None:
+        th = np.arctan(dyds)
+    ds = np.diff(sg) * (stretch if SHAPE else 1.0)
     xm = np.concatenate([[0], np.cumsum(0.5 * (np.cos(th[1:]) + np.cos(th[:-1])) * ds)])
     yc = np.concatenate([[0], np.cumsum(0.5 * (np.sin(th[1:]) + np.sin(th[:-1])) * ds)])
     xs = np.interp(s_n, sg, xm); ys = np.interp(s_n, sg, yc); ts = np.interp(s_n, sg, th)
@@ -121,6 +148,8 @@ hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_
                   **({"dt_fraction": DTFRAC} if DTFRAC != 0.5 else {}),
                   **({"envelope_from": ENVELOPE, "envelope_scale": ENVSCALE, "envelope_s": env_s.tolist(),
                       "envelope_half_L": env_half.tolist()} if ENVELOPE else {}),
+                  **({"shape_from": SHAPE, "shape_frames": int(shape_t.size),
+                      "shape_fps": float((shape_t.size - 1) / (shape_t[-1] - shape_t[0]))} if SHAPE else {}),
                   "body": "build_body() defaults; midline y = A(s) sin(2 pi (s/lambda - t)), A = amp L (H0 + (1 - H0) s/L)"},
                  {"t0": bins, "width_s": 0.5, "U_Ls": speeds,
                   "tracking_rms_cm": float(np.mean(err[len(err) // 2:])),

@@ -37,4 +37,8 @@ runenv wave_nx1024_envVLWs "ENVELOPE=$E" dev/swimming/freewave.py 1024 8 1e5 0.1
 runenv wave_nx1024_envVLWs_x1.27 "ENVELOPE=$E ENVSCALE=1.271" dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1
 runenv wave_nx512_envVLWs "ENVELOPE=$E" dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1
 runenv wave_nx512_envVLWs_x1.27 "ENVELOPE=$E ENVSCALE=1.271" dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1
+# the recorded midline shape of that run itself (its tangent angle and length, frame by frame from t = 0), prescribed:
+# the same kinematics as the muscle-driven swimmer, less the muscles and the body's links
+runenv wave_nx1024_shapeVLWs "SHAPE=figures/data/spine137/VLWs" dev/swimming/freewave.py 1024 10 1e5 0.12 0.8 0.01 1
+runenv wave_nx512_shapeVLWs "SHAPE=figures/data/spine137/VLWs" dev/swimming/freewave.py 512 10 1e5 0.12 0.8 0.01 1
 echo done
