@@ -7,7 +7,8 @@ envelope by that run's measured one, half its peak-to-peak lateral excursion alo
 window (lampreyib.analysis.envelope), times ENVSCALE (AMP_L and H0
 are then unused); SHAPE=RUN prescribes that run's recorded midline shape instead, its tangent angle along the
 body frame by frame (linear in time between the stored frames, from t = 0), and its length (the spine's compression), with its orientation left to the
-tethers' rigid fit (AMP_L, LAMBDA_L and H0 unused))
+tethers' rigid fit (AMP_L, LAMBDA_L and H0 unused); SHAPE_NODES=FILE (dev/swimming/extract_nodes.py) prescribes
+every node's recorded motion, sides and spine, frame by frame)
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
 arclength so the midline keeps its length; lateral nodes at +-w(s)/2 along the normal.
@@ -68,8 +69,25 @@ if SHAPE:
     amp = 0.5 * float(envelope(_rr.dir)[1][-1])   # half its tail-beat amplitude A_L (the record's amp_L)
 
 
+SHAPE_NODES = os.environ.get("SHAPE_NODES")   # extract_nodes.py's file: every node's recorded position
+if SHAPE_NODES:
+    with np.load(SHAPE_NODES) as _nd:
+        nodes_t, nodes_X = np.asarray(_nd["t"], float), np.asarray(_nd["X"], float)
+        if not np.allclose(_nd["X0"] - _nd["X0"].mean(0), X0 - X0.mean(0), rtol=0, atol=1e-9):
+            sys.exit(f"{SHAPE_NODES}: its body is not build_body()'s (other nodes, or another order)")
+    from lampreyib.kinematics import amplitude_envelope
+    # half the tail's peak-to-peak excursion over 6-10 s about the mean node (the record's amp_L)
+    amp = 0.5 * float(amplitude_envelope(nodes_t, nodes_X[:, :nm], 6.0, 10.0, com=nodes_X.mean(1))[1][-1]) / L
+
+
 def shape(t):
     k = 2 * np.pi / (lam * L)
+    if SHAPE_NODES:
+        # every node where the run had it, linear in time between its frames (the tethers' rigid fit
+        # then places and turns it onto the body)
+        i = int(np.clip(np.searchsorted(nodes_t, t) - 1, 0, nodes_t.size - 2))
+        w = float(np.clip((t - nodes_t[i]) / (nodes_t[i + 1] - nodes_t[i]), 0.0, 1.0))
+        return (1 - w) * nodes_X[i] + w * nodes_X[i + 1]
     if SHAPE:
         # the recorded tangent angle along the body, linear in time between the stored frames
         i = int(np.clip(np.searchsorted(shape_t, t) - 1, 0, shape_t.size - 2))
@@ -112,7 +130,7 @@ def ff(t, Xh, V):
 
 last_ang = [0.0]   # the body's rotation from its start (rad), from the targets' rigid fit
 ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff, kind=kernel)
-print(f"envelope (half, L) at s = 0, 0.25, 0.5, 0.75, 1: {np.round(np.interp([0, .25, .5, .75, 1], env_s, env_half), 4) if ENVELOPE else 'linear'}", flush=True)
+print(f"envelope (half, L) at s = 0, 0.25, 0.5, 0.75, 1: {np.round(np.interp([0, .25, .5, .75, 1], env_s, env_half), 4) if ENVELOPE else ('recorded shape of ' + SHAPE if SHAPE else ('recorded nodes of ' + SHAPE_NODES if SHAPE_NODES else 'linear'))}", flush=True)
 print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu} kappa {kappa:.4g} kernel {kernel}", flush=True)
 t0 = time.time(); xs = []; ts = []; err = []; angs = []
 while ibi.t < T:
@@ -150,6 +168,8 @@ hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_
                       "envelope_half_L": env_half.tolist()} if ENVELOPE else {}),
                   **({"shape_from": SHAPE, "shape_frames": int(shape_t.size),
                       "shape_fps": float((shape_t.size - 1) / (shape_t[-1] - shape_t[0]))} if SHAPE else {}),
+                  **({"shape_nodes_from": SHAPE_NODES, "shape_frames": int(nodes_t.size),
+                      "shape_fps": float((nodes_t.size - 1) / (nodes_t[-1] - nodes_t[0]))} if SHAPE_NODES else {}),
                   "body": "build_body() defaults; midline y = A(s) sin(2 pi (s/lambda - t)), A = amp L (H0 + (1 - H0) s/L)"},
                  {"t0": bins, "width_s": 0.5, "U_Ls": speeds,
                   "tracking_rms_cm": float(np.mean(err[len(err) // 2:])),

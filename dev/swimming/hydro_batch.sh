@@ -41,4 +41,9 @@ runenv wave_nx512_envVLWs_x1.27 "ENVELOPE=$E ENVSCALE=1.271" dev/swimming/freewa
 # the same kinematics as the muscle-driven swimmer, less the muscles and the body's links
 runenv wave_nx1024_shapeVLWs "SHAPE=figures/data/spine137/VLWs" dev/swimming/freewave.py 1024 10 1e5 0.12 0.8 0.01 1
 runenv wave_nx512_shapeVLWs "SHAPE=figures/data/spine137/VLWs" dev/swimming/freewave.py 512 10 1e5 0.12 0.8 0.01 1
+# the whole recorded body motion (every node: sides and spine) of VLWσ on L/137 with c = 0.003, against its
+# midline alone: figures/data/hydro/nodes_VLWs_c0.003.npz is extract_nodes.py of the full run that
+# figures/data/spine137c/VLWs_c0.003 compacts
+runenv wave_nx1024_nodesVLWs_c0.003 "SHAPE_NODES=figures/data/hydro/nodes_VLWs_c0.003.npz" dev/swimming/freewave.py 1024 10 1e5 0.12 0.8 0.01 1
+runenv wave_nx1024_shapeVLWs_c0.003 "SHAPE=figures/data/spine137c/VLWs_c0.003" dev/swimming/freewave.py 1024 10 1e5 0.12 0.8 0.01 1
 echo done
