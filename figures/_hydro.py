@@ -48,12 +48,14 @@ def changes(rec):
     """What a run changes against the batch's defaults: a tuple of 'mu' (a viscosity other than
     0.01 P), 'kappa' (an advection scheme other than κ = 1/3) and 'kernel' (a regularized delta
     other than peskin4) and 'envelope' (a stored run's measured amplitude envelope, freewave.py's
-    ENVELOPE, in place of the linear one), empty for a default run."""
+    ENVELOPE, in place of the linear one) and 'shape' (a stored run's recorded midline shape,
+    freewave.py's SHAPE), empty for a default run."""
     c = rec["config"]
     return tuple(k for k, off in (("mu", abs(c["mu"] - 0.01) > 1e-12),
                                   ("kappa", abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9),
                                   ("kernel", c.get("kernel", "peskin4") != "peskin4"),
-                                  ("envelope", "envelope_from" in c)) if off)
+                                  ("envelope", "envelope_from" in c),
+                                  ("shape", "shape_from" in c or "shape_nodes_from" in c)) if off)
 
 
 def label(rec):
@@ -61,23 +63,50 @@ def label(rec):
     words = {"mu": lambda: f"μ = {c['mu']:g} P", "kappa": lambda: f"κ = {c.get('kappa', 1 / 3):g} (centred)",
              "kernel": lambda: f"{c.get('kernel')} delta",
              "envelope": lambda: f"{envelope_name(c)}'s envelope" + (f" × {c['envelope_scale']:g}"
-                                                                     if c.get("envelope_scale", 1) != 1 else "")}
+                                                                     if c.get("envelope_scale", 1) != 1 else ""),
+             "shape": lambda: (f"{envelope_name(c, 'shape_from')}'s recorded midline" if "shape_from" in c else
+                               f"{nodes_name(c)}'s recorded body, every node")}
     extra = [words[k]() for k in changes(rec)]
     return f"h = L/{c['L_cm'] / c['h_cm']:.0f}" + (", " + ", ".join(extra) if extra else "")
 
 
-def envelope_name(c):
-    """'VLWσ (L/137)' for a record whose envelope came from figures/data/spine137/VLWs."""
-    d = os.path.basename(os.path.dirname(c["envelope_from"])) if c["envelope_from"].endswith(".h5") \
-        else os.path.basename(c["envelope_from"].rstrip("/"))
-    return d.replace("s", "σ") if d.endswith("s") and d[:-1].isupper() else d
+def _source(c, key):
+    """The stored run folder a record's `key` ('envelope_from' or 'shape_from') names, from the
+    repository root."""
+    p = c[key]
+    return os.path.dirname(p) if p.endswith(".h5") else p.rstrip("/")
+
+
+def envelope_name(c, key="envelope_from"):
+    """'VLWσ' for a record whose envelope (or shape) came from figures/data/spine137/VLWs."""
+    d = os.path.basename(_source(c, key))
+    return d[:-1] + "σ" if d.endswith("s") and d[:-1].isupper() else d
+
+
+def nodes_name(c):
+    """'VLWσ, c = 0.003' for a record whose nodes came from figures/data/hydro/nodes_VLWs_c0.003.npz."""
+    d = os.path.basename(c["shape_nodes_from"])[len("nodes_"):-len(".npz")]
+    code, _, rest = d.partition("_")
+    code = code[:-1] + "σ" if code.endswith("s") and code[:-1].isupper() else code
+    return code + (f", {rest.replace('c', 'c = ', 1)}" if rest.startswith("c") else (f", {rest}" if rest else ""))
 
 
 def envelope_of(c):
     """(s, A): the prescribed wave's amplitude envelope, peak to peak in body lengths, along the
-    body's arclength fraction s: the stored run's (times the scale) or the linear one."""
+    body's arclength fraction s: the stored run's (times the scale), the recorded shape's run's
+    (as that run swam it), or the linear one."""
     if "envelope_from" in c:
         return np.asarray(c["envelope_s"]), 2 * np.asarray(c["envelope_half_L"])
+    if "shape_from" in c:   # the recorded run's own envelope
+        from lampreyib.analysis import envelope
+
+        return envelope(os.path.join(os.path.dirname(HERE), _source(c, "shape_from")))
+    if "shape_nodes_from" in c:   # the recorded midline (the first 641 nodes) about the mean node, 6-10 s
+        from lampreyib.kinematics import amplitude_envelope
+
+        with np.load(os.path.join(os.path.dirname(HERE), c["shape_nodes_from"])) as d:
+            s, A = amplitude_envelope(d["t"], d["X"][:, :641].astype(float), 6.0, 10.0, com=d["X"].astype(float).mean(1))
+        return s, A / c["L_cm"]
     s = np.linspace(0, 1, 101)
     return s, 2 * c["amp_L"] * (c["head_amp_fraction"] + (1 - c["head_amp_fraction"]) * s)
 

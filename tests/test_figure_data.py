@@ -391,6 +391,26 @@ def test_hydro_records_are_what_the_book_says():
                 assert np.allclose(c["envelope_s"], es, rtol=0, atol=1e-12), name
                 assert np.allclose(c["envelope_half_L"], c["envelope_scale"] * 0.5 * eA, rtol=1e-12, atol=0), name
                 assert c["amp_L"] == c["envelope_half_L"][-1], name
+            if "shape_from" in c:
+                # the recorded shape it swam with: the named stored run's frames, from t = 0, and
+                # the record's amp_L is half that run's tail-beat amplitude
+                from lampreyib.analysis import envelope
+                from lampreyib.store import Run
+
+                src = os.path.join(os.path.dirname(FIGURES), c["shape_from"])
+                src = os.path.dirname(src) if src.endswith(".h5") else src
+                t = np.asarray(Run(src)["nodes"]["t"])
+                assert c["shape_frames"] == t.size and t[0] == 0.0 and c["T_s"] <= t[-1] + 1e-9, name
+                assert c["amp_L"] == pytest.approx(0.5 * envelope(src)[1][-1], rel=1e-12), name
+            if "shape_nodes_from" in c:
+                # every node's recorded motion: the named file's frames, from t = 0, of build_body()'s nodes
+                from lampreyib.body import build_body
+
+                with np.load(os.path.join(os.path.dirname(FIGURES), c["shape_nodes_from"])) as d:
+                    t, X, X0 = d["t"], d["X"], d["X0"]
+                b = build_body().X0
+                assert X.shape == (t.size, b.shape[0], 2) and c["shape_frames"] == t.size and t[0] == 0.0, name
+                assert np.allclose(X0 - X0.mean(0), b - b.mean(0), rtol=0, atol=1e-9), name
 
 
 def test_wave_measures_do_not_depend_on_the_weak_crest_guard():
