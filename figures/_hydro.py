@@ -64,8 +64,8 @@ def label(rec):
              "kernel": lambda: f"{c.get('kernel')} delta",
              "envelope": lambda: f"{envelope_name(c)}'s envelope" + (f" × {c['envelope_scale']:g}"
                                                                      if c.get("envelope_scale", 1) != 1 else ""),
-             "shape": lambda: (f"{envelope_name(c, 'shape_from')}'s recorded midline" if "shape_from" in c else
-                               f"{nodes_name(c)}'s recorded body, every node")}
+             "shape": lambda: (f"the recorded midline of {envelope_name(c, 'shape_from')}" if "shape_from" in c else
+                               f"the recorded body of {nodes_name(c)}, every node")}
     extra = [words[k]() for k in changes(rec)]
     return f"h = L/{c['L_cm'] / c['h_cm']:.0f}" + (", " + ", ".join(extra) if extra else "")
 
@@ -77,18 +77,21 @@ def _source(c, key):
     return os.path.dirname(p) if p.endswith(".h5") else p.rstrip("/")
 
 
+def _run_name(d):
+    """'VLWσ' for a stored run folder VLWs, 'VLWσ, c = 0.003' for VLWs_c0.003."""
+    code, _, rest = d.partition("_")
+    code = code[:-1] + "σ" if code.endswith("s") and code[:-1].isupper() else code
+    return code + (f", {rest.replace('c', 'c = ', 1)}" if rest.startswith("c") else (f", {rest}" if rest else ""))
+
+
 def envelope_name(c, key="envelope_from"):
     """'VLWσ' for a record whose envelope (or shape) came from figures/data/spine137/VLWs."""
-    d = os.path.basename(_source(c, key))
-    return d[:-1] + "σ" if d.endswith("s") and d[:-1].isupper() else d
+    return _run_name(os.path.basename(_source(c, key)))
 
 
 def nodes_name(c):
     """'VLWσ, c = 0.003' for a record whose nodes came from figures/data/hydro/nodes_VLWs_c0.003.npz."""
-    d = os.path.basename(c["shape_nodes_from"])[len("nodes_"):-len(".npz")]
-    code, _, rest = d.partition("_")
-    code = code[:-1] + "σ" if code.endswith("s") and code[:-1].isupper() else code
-    return code + (f", {rest.replace('c', 'c = ', 1)}" if rest.startswith("c") else (f", {rest}" if rest else ""))
+    return _run_name(os.path.basename(c["shape_nodes_from"])[len("nodes_"):-len(".npz")])
 
 
 def envelope_of(c):
