@@ -39,25 +39,16 @@ def analysis_window(t_end, period=1.0, skip_cycles=6):
 def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
     """The numbers of ``lampreyib analyze``: U_Ls, A_L, St, Re, wavelength_L, wave_speed_Ls,
     phase_lag, CoT (mJ cm⁻¹ g⁻¹), CP, plus sim_time_s and wall_s from the provenance."""
-    run = Run(run_dir)
+    run, tn, Xm, com_n, t0, t1 = _steady_midline(run_dir, skip_cycles, t0, t1)
+    t_end = float(tn[-1])
     cfg = run.config
     meta = run.metadata
-    if not meta:
-        raise LampreyError(f"{run_dir}: the run has not finished (no run.h5); analyse it when it is done")
     period = cfg["activation"]["period"]
     f = 1.0 / period
     L = meta["length"]
     nodes, energy = run["nodes"], run["energy"]
     static = run["static"]
-    t_end = float(nodes["t"][-1])
-    w0, w1 = analysis_window(t_end, period, skip_cycles)
-    t0 = w0 if t0 is None else t0
-    t1 = w1 if t1 is None else t1
-    tn = nodes["t"]
-    Xm = nodes["X"][:, static["midline"], :]
-    # the width-weighted centre of mass, recorded by the swimmer at the energy rate
     te = energy["t"]
-    com_n = np.column_stack([np.interp(tn, te, energy["com"][:, 0]), np.interp(tn, te, energy["com"][:, 1])])
     nu = cfg["fluid"]["mu"] / cfg["fluid"]["rho"]
     v_act = cfg["activation"]["v_act_Ls"] * L
     # the body wave from the centreline between the two sides where the run stores them (see
@@ -95,20 +86,28 @@ def envelope(run_dir, skip_cycles=6, t0=None, t1=None):
     excursion in body lengths, about the width-weighted centre of mass and normal to the swimming
     direction (:func:`lampreyib.kinematics.amplitude_envelope`). Its last entry is the run's
     ``A_L``."""
+    run, tn, Xm, com, t0, t1 = _steady_midline(run_dir, skip_cycles, t0, t1)
+    s, A = kin.amplitude_envelope(tn, Xm, t0, t1, com=com, period=run.config["activation"]["period"])
+    return s, A / run.metadata["length"]
+
+
+def _steady_midline(run_dir, skip_cycles, t0, t1):
+    """What :func:`analyze` and :func:`envelope` read of a finished run: (run, frame times, stored
+    midline nodes, the width-weighted centre of mass at those frames, t0, t1), with [t0, t1] the
+    analysis window unless given."""
     run = Run(run_dir)
     if not run.metadata:
         raise LampreyError(f"{run_dir}: the run has not finished (no run.h5); analyse it when it is done")
-    period = run.config["activation"]["period"]
     nodes, energy = run["nodes"], run["energy"]
-    tn = np.asarray(nodes["t"])
-    w0, w1 = analysis_window(float(tn[-1]), period, skip_cycles)
+    tn = nodes["t"]
+    w0, w1 = analysis_window(float(tn[-1]), run.config["activation"]["period"], skip_cycles)
     t0 = w0 if t0 is None else t0
     t1 = w1 if t1 is None else t1
+    Xm = nodes["X"][:, run["static"]["midline"], :]
+    # the width-weighted centre of mass, recorded by the swimmer at the energy rate
     te = energy["t"]
     com = np.column_stack([np.interp(tn, te, energy["com"][:, 0]), np.interp(tn, te, energy["com"][:, 1])])
-    Xm = np.asarray(nodes["X"])[:, np.asarray(run["static"]["midline"]), :]
-    s, A = kin.amplitude_envelope(tn, Xm, t0, t1, com=com, period=period)
-    return s, A / run.metadata["length"]
+    return run, tn, Xm, com, t0, t1
 
 
 def _split(ws, name, i0, i1, omega, dur, U, mass):

@@ -65,15 +65,21 @@ def tail_amplitude(t, tail, com, direction, t0, t1, period=1.0):
     t = np.asarray(t, float)
     n = np.array([-direction[1], direction[0]])
     lat = (np.asarray(tail, float) - np.asarray(com, float)) @ n
+    return float(_cycle_excursion(t, lat, t0, t1, period))
+
+
+def _cycle_excursion(t, lat, t0, t1, period):
+    """max − min of the lateral excursions ``lat`` (frames, …) over each whole cycle of `period`
+    in [t0, t1], averaged over the cycles (along the frames' axis)."""
     amps = []
     k = 0
     while t0 + (k + 1) * period <= t1 + 1e-9:
         sel = window(t, t0 + k * period, t0 + (k + 1) * period)
-        amps.append(lat[sel].max() - lat[sel].min())
+        amps.append(lat[sel].max(axis=0) - lat[sel].min(axis=0))
         k += 1
     if not amps:
         raise LampreyError(f"the window {t0:g}–{t1:g} s holds no whole cycle of {period:g} s")
-    return float(np.mean(amps))
+    return np.mean(amps, axis=0)
 
 
 def amplitude_envelope(t, Xm, t0, t1, com=None, direction=None, period=1.0):
@@ -91,18 +97,10 @@ def amplitude_envelope(t, Xm, t0, t1, com=None, direction=None, period=1.0):
     if direction is None:
         _, direction = speed(t, com, t0, t1)
     n = np.array([-direction[1], direction[0]])
-    lat = (Xm - com[:, None, :]) @ n
-    amps = []
-    k = 0
-    while t0 + (k + 1) * period <= t1 + 1e-9:
-        sel = window(t, t0 + k * period, t0 + (k + 1) * period)
-        amps.append(lat[sel].max(axis=0) - lat[sel].min(axis=0))
-        k += 1
-    if not amps:
-        raise LampreyError(f"the window {t0:g}–{t1:g} s holds no whole cycle of {period:g} s")
+    amp = _cycle_excursion(t, (Xm - com[:, None, :]) @ n, t0, t1, period)
     sel = window(t, t0, t1)
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Xm[sel], axis=1), axis=2).mean(axis=0))])
-    return arc / arc[-1], np.mean(amps, axis=0)
+    return arc / arc[-1], amp
 
 
 def curvature(X, n=None, window=None):
