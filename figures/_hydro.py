@@ -39,6 +39,28 @@ def speeds(rec):
     return np.array(out).reshape(-1, 2)
 
 
+def speed_over(rec, t0):
+    """A prescribed wave's speed along its heading over the period [t0, t0 + 1] s (L/s, from
+    :func:`speeds`), or None if the record has no such period."""
+    sp = speeds(rec)
+    k = int(np.argmin(np.abs(sp[:, 0] - (t0 + 0.5)))) if sp.size else None
+    return float(sp[k, 1]) if k is not None and abs(sp[k, 0] - (t0 + 0.5)) < 0.05 else None
+
+
+def swimmer_speeds(run_dir):
+    """{interval start (s): speed (L/s)} of a stored swimmer run over its successive 1-s
+    intervals (lampreyib.reproduction.interval_speeds), the muscle-driven counterpart of
+    :func:`speed_over`; None if the run is not stored."""
+    if not os.path.exists(os.path.join(run_dir, "run.h5")):
+        return None
+    from lampreyib.reproduction import interval_speeds
+    from lampreyib.store import Run
+
+    r = Run(run_dir)
+    t0, v = interval_speeds(r, every=1.0)
+    return {round(float(a), 6): float(u) / r.metadata["length"] for a, u in zip(t0, v)}
+
+
 def turn(rec):
     """The body's largest rotation from its start, degrees."""
     return float(np.degrees(np.abs(np.unwrap(np.asarray(rec["series"]["rotation_rad"]))).max()))

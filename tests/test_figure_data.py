@@ -386,8 +386,7 @@ def test_hydro_records_are_what_the_book_says():
                 # measures it now, times the stated scale; its tail entry is the record's amp_L
                 from lampreyib.analysis import envelope
 
-                src = os.path.join(os.path.dirname(FIGURES), c["envelope_from"])
-                es, eA = envelope(os.path.dirname(src) if src.endswith(".h5") else src)
+                es, eA = envelope(os.path.join(os.path.dirname(FIGURES), _hydro._source(c, "envelope_from")))
                 assert np.allclose(c["envelope_s"], es, rtol=0, atol=1e-12), name
                 assert np.allclose(c["envelope_half_L"], c["envelope_scale"] * 0.5 * eA, rtol=1e-12, atol=0), name
                 assert c["amp_L"] == c["envelope_half_L"][-1], name
@@ -397,8 +396,7 @@ def test_hydro_records_are_what_the_book_says():
                 from lampreyib.analysis import envelope
                 from lampreyib.store import Run
 
-                src = os.path.join(os.path.dirname(FIGURES), c["shape_from"])
-                src = os.path.dirname(src) if src.endswith(".h5") else src
+                src = os.path.join(os.path.dirname(FIGURES), _hydro._source(c, "shape_from"))
                 t = np.asarray(Run(src)["nodes"]["t"])
                 assert c["shape_frames"] == t.size and t[0] == 0.0 and c["T_s"] <= t[-1] + 1e-9, name
                 assert c["amp_L"] == pytest.approx(0.5 * envelope(src)[1][-1], rel=1e-12), name

@@ -42,12 +42,17 @@ xh = X0[:, 0].min(); ym = X0[:nm, 1].mean()
 s_n = X0[:, 0] - xh; off = X0[:, 1] - ym
 sg = np.linspace(0, L, 4001)
 
+def run_dir(p):
+    """A stored run's folder, from the folder or its run.h5."""
+    return os.path.dirname(p) if p.endswith(".h5") else p
+
+
 ENVELOPE = os.environ.get("ENVELOPE")   # a run's run.h5: its measured amplitude envelope instead of the linear one
 ENVSCALE = float(os.environ.get("ENVSCALE", "1"))
 env_s = env_half = None
 if ENVELOPE:
     from lampreyib.analysis import envelope   # about the run's width-weighted centre of mass, over 6-10 s
-    env_s, env_pp = envelope(os.path.dirname(ENVELOPE) if ENVELOPE.endswith(".h5") else ENVELOPE)
+    env_s, env_pp = envelope(run_dir(ENVELOPE))
     env_half = ENVSCALE * 0.5 * env_pp
     amp = float(env_half[-1])
 
@@ -55,7 +60,7 @@ if ENVELOPE:
 SHAPE = os.environ.get("SHAPE")   # a stored run: its recorded midline shape, frame by frame
 if SHAPE:
     from lampreyib.store import Run
-    _rr = Run(os.path.dirname(SHAPE) if SHAPE.endswith(".h5") else SHAPE)
+    _rr = Run(run_dir(SHAPE))
     _Xs = np.asarray(_rr["nodes"]["X"], float)[:, np.asarray(_rr["static"]["midline"]), :]
     shape_t = np.asarray(_rr["nodes"]["t"], float)
     _seg = np.diff(_Xs, axis=1)
@@ -80,20 +85,22 @@ if SHAPE_NODES:
     amp = 0.5 * float(amplitude_envelope(nodes_t, nodes_X[:, :nm], 6.0, 10.0, com=nodes_X.mean(1))[1][-1]) / L
 
 
+def at(tt, t, *series):
+    """Each of `series` (frames, ...) at time t, linear between the frames at times tt."""
+    i = int(np.clip(np.searchsorted(tt, t) - 1, 0, tt.size - 2))
+    w = float(np.clip((t - tt[i]) / (tt[i + 1] - tt[i]), 0.0, 1.0))
+    return [(1 - w) * q[i] + w * q[i + 1] for q in series]
+
+
 def shape(t):
     k = 2 * np.pi / (lam * L)
     if SHAPE_NODES:
-        # every node where the run had it, linear in time between its frames (the tethers' rigid fit
-        # then places and turns it onto the body)
-        i = int(np.clip(np.searchsorted(nodes_t, t) - 1, 0, nodes_t.size - 2))
-        w = float(np.clip((t - nodes_t[i]) / (nodes_t[i + 1] - nodes_t[i]), 0.0, 1.0))
-        return (1 - w) * nodes_X[i] + w * nodes_X[i + 1]
+        # every node where the run had it (the tethers' rigid fit then places and turns it onto the body)
+        return at(nodes_t, t, nodes_X)[0]
     if SHAPE:
-        # the recorded tangent angle along the body, linear in time between the stored frames
-        i = int(np.clip(np.searchsorted(shape_t, t) - 1, 0, shape_t.size - 2))
-        w = float(np.clip((t - shape_t[i]) / (shape_t[i + 1] - shape_t[i]), 0.0, 1.0))
-        th = np.interp(sg / L, shape_s, (1 - w) * shape_th[i] + w * shape_th[i + 1])
-        stretch = (1 - w) * shape_len[i] + w * shape_len[i + 1]
+        # the recorded tangent angle along the body and the midline's length
+        th_t, stretch = at(shape_t, t, shape_th, shape_len)
+        th = np.interp(sg / L, shape_s, th_t)
         dyds = None
     elif env_half is not None:
         A = L * np.interp(sg / L, env_s, env_half)
