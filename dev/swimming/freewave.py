@@ -139,11 +139,30 @@ last_ang = [0.0]   # the body's rotation from its start (rad), from the targets'
 ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff, kind=kernel)
 print(f"envelope (half, L) at s = 0, 0.25, 0.5, 0.75, 1: {np.round(np.interp([0, .25, .5, .75, 1], env_s, env_half), 4) if ENVELOPE else ('recorded shape of ' + SHAPE if SHAPE else ('recorded nodes of ' + SHAPE_NODES if SHAPE_NODES else 'linear'))}", flush=True)
 print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu} kappa {kappa:.4g} kernel {kernel}", flush=True)
+# FRAMES=OUT.npz: every node's position, velocity and tether force, at the first step at or after each
+# 1/FRAMES_FPS s over FRAMES_FROM-FRAMES_TO s, and the vorticity at 1/FRAMES_VORT_FPS s (a diagnostic for
+# frame-by-frame comparison with a muscle-driven run's stored nodes and vorticity; dev/swimming/forcefield.py)
+FRAMES = os.environ.get("FRAMES")
+fr_fps = float(os.environ.get("FRAMES_FPS", "50")); fr_vfps = float(os.environ.get("FRAMES_VORT_FPS", "20"))
+fr_t0 = float(os.environ.get("FRAMES_FROM", "6")); fr_t1 = float(os.environ.get("FRAMES_TO", "10"))
+fr_next = [int(np.ceil(fr_t0 * fr_fps - 1e-9)), int(np.ceil(fr_t0 * fr_vfps - 1e-9))]
+fr = {"t": [], "X": [], "X_half": [], "U": [], "F": [], "rot": [], "vort_t": [], "vort": []}
 t0 = time.time(); xs = []; ts = []; err = []; angs = []
 while ibi.t < T:
     ibi.step(dt)
     if ibi.nstep % 20 == 0:
         xs.append(ibi.X.mean(0)); ts.append(ibi.t); angs.append(last_ang[0])
+    if FRAMES and fr_next[0] <= fr_t1 * fr_fps + 1e-9 and ibi.t >= fr_next[0] / fr_fps - 1e-12:
+        fr["t"].append(ibi.t); fr["X"].append(ibi.X.copy()); fr["X_half"].append(ibi.X_half.copy())
+        fr["U"].append(ibi.U.copy()); fr["F"].append(np.array(ibi.F, copy=True)); fr["rot"].append(last_ang[0])
+        fr_next[0] += 1
+    if FRAMES and fr_next[1] <= fr_t1 * fr_vfps + 1e-9 and ibi.t >= fr_next[1] / fr_vfps - 1e-12:
+        fr["vort_t"].append(ibi.t); fr["vort"].append(ibi.fluid.vorticity().astype(np.float32))
+        fr_next[1] += 1
+if FRAMES:
+    np.savez(FRAMES, **{k: np.asarray(v) for k, v in fr.items()}, dt=dt, h=h, Kt=Kt, nx=nx, ny=ny,
+             origin=np.asarray(g.origin))
+    print(f"frames: {len(fr['t'])} node frames, {len(fr['vort_t'])} vorticity frames -> {FRAMES}", flush=True)
 xs = np.array(xs); ts = np.array(ts)
 bins, speeds = [], []
 for q in np.arange(0, T, 0.5):
