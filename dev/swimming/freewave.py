@@ -146,15 +146,26 @@ FRAMES = os.environ.get("FRAMES")
 fr_fps = float(os.environ.get("FRAMES_FPS", "50")); fr_vfps = float(os.environ.get("FRAMES_VORT_FPS", "20"))
 fr_t0 = float(os.environ.get("FRAMES_FROM", "6")); fr_t1 = float(os.environ.get("FRAMES_TO", "10"))
 fr_next = [int(np.ceil(fr_t0 * fr_fps - 1e-9)), int(np.ceil(fr_t0 * fr_vfps - 1e-9))]
-fr = {"t": [], "X": [], "X_half": [], "U": [], "F": [], "rot": [], "vort_t": [], "vort": []}
+fr = {"t": [], "X": [], "X_half": [], "U": [], "F": [], "rot": [], "vort_t": [], "vort": [], "step": [],
+      "F_avg": [], "U_avg": []}
+fr_avg = int(os.environ.get("FRAMES_AVG", "25")); fr_win = []
 t0 = time.time(); xs = []; ts = []; err = []; angs = []
 while ibi.t < T:
     ibi.step(dt)
     if ibi.nstep % 20 == 0:
         xs.append(ibi.X.mean(0)); ts.append(ibi.t); angs.append(last_ang[0])
+    if FRAMES and fr_t0 - 0.01 <= ibi.t <= fr_t1:
+        # every step's power into the fluid (sum of F.U over the nodes, all and the spine's) and rms force
+        _p = (ibi.F * ibi.U).sum(1)
+        fr["step"].append((ibi.t, _p.sum(), _p[:nm].sum(), np.sqrt((ibi.F ** 2).sum(1).mean())))
+        # the tethers' force and the node velocity averaged over the FRAMES_AVG steps up to each frame
+        # (the tethers' force swings from step to step; its slow part is what moves the fluid)
+        fr_win.append((ibi.F.copy(), ibi.U.copy()))
+        del fr_win[:-fr_avg]
     if FRAMES and fr_next[0] <= fr_t1 * fr_fps + 1e-9 and ibi.t >= fr_next[0] / fr_fps - 1e-12:
         fr["t"].append(ibi.t); fr["X"].append(ibi.X.copy()); fr["X_half"].append(ibi.X_half.copy())
         fr["U"].append(ibi.U.copy()); fr["F"].append(np.array(ibi.F, copy=True)); fr["rot"].append(last_ang[0])
+        fr["F_avg"].append(np.mean([q[0] for q in fr_win], axis=0)); fr["U_avg"].append(np.mean([q[1] for q in fr_win], axis=0))
         fr_next[0] += 1
     if FRAMES and fr_next[1] <= fr_t1 * fr_vfps + 1e-9 and ibi.t >= fr_next[1] / fr_vfps - 1e-12:
         fr["vort_t"].append(ibi.t); fr["vort"].append(ibi.fluid.vorticity().astype(np.float32))

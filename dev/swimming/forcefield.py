@@ -1,0 +1,269 @@
+"""The nodal forces of a muscle-driven run against those of a tethered body that follows its nodes.
+
+usage: python forcefield.py RUN FRAMES.npz [OUT.json]
+
+RUN: a full muscle-driven run (its run.h5 stores every node at 50 frames a second and every muscle
+at 100 Hz). FRAMES.npz: freewave.py with SHAPE_NODES (that run's nodes, dev/swimming/extract_nodes.py)
+and FRAMES=FRAMES.npz, which stores the tethered body's nodes, velocities and tether forces at the
+same instants (the first step at or after each) and its vorticity at 20 frames a second.
+
+The swimmer's nodal force at a stored frame is computed again from the stored state with the
+run's own configuration: the links' passive forces at the stored positions, the muscles' tension
+Fmax·taper·Pc from the stored Pc, the links' damping β K dL/dt at the stored node velocities, the
+lateral spacing regulariser and the spine's bending (lampreyib.swimmer.Swimmer._forces, without
+the muscle ODE step). Each part is reported alone as well.
+
+Per frame over the window, for the swimmer (each part and the sum) and the tethered body:
+- the rms nodal force, and the net force and torque (both free bodies: zero);
+- the power the nodes put into the fluid, sum F·U (erg/s per cm of depth);
+- the force density spread to the grid (Peskin 4-point) and projected onto divergence-free
+  fields (what the fluid feels; a gradient is taken up by the pressure): its L2 norm, and the
+  norm of the swimmer's minus the tethered body's, relative to the tethered body's;
+- the nodal force difference, swimmer minus tethered, split along and across the spine's local
+  tangent, rms by tenth of the body;
+and at the vorticity frames (20 a second): the enstrophy (∫ω² dA; μ∫ω² is the viscous
+dissipation on the periodic domain) inside the body outline, within 3 h of a node outside it,
+and elsewhere, for both runs.
+"""
+import json
+import sys
+import time
+
+import numpy as np
+from matplotlib.path import Path as MPath
+
+from lampreyib import ib
+from lampreyib.config import SwimmerConfig
+from lampreyib.store import Run, provenance, write_json
+from lampreyib.swimmer import Swimmer
+
+
+def project(fu, fv, grid):
+    """The divergence-free part of a MAC force field (the discrete projection of the solver)."""
+    ax = grid.ax[None, :]
+    ay = grid.ay[:, None]
+    uh = np.fft.rfft2(fu)
+    vh = np.fft.rfft2(fv)
+    den = -(np.abs(ax) ** 2 + np.abs(ay) ** 2)
+    den[0, 0] = 1.0
+    phi = (ax * uh + ay * vh) / den
+    phi[0, 0] = 0.0
+    uh = uh + np.conj(ax) * phi
+    vh = vh + np.conj(ay) * phi
+    return np.fft.irfft2(uh, s=fu.shape), np.fft.irfft2(vh, s=fv.shape)
+
+
+def spread(X, F, grid, kind):
+    fu, fv = ib.spread_mac(X - np.asarray(grid.origin), F, grid.shape, grid.h, kind=kind)
+    return project(fu, fv, grid)
+
+
+def l2(fu, fv, h):
+    return float(np.sqrt((np.sum(fu ** 2) + np.sum(fv ** 2)) * h * h))
+
+
+def net(X, F):
+    c = X.mean(0)
+    r = X - c
+    return F.sum(0), float((r[:, 0] * F[:, 1] - r[:, 1] * F[:, 0]).sum())
+
+
+def swimmer_parts(sw, X, U, Pc):
+    """The swimmer's nodal force at (X, U, Pc), by part (as Swimmer._forces composes it)."""
+    st = sw.ib.structure
+    base = st.forces(X).copy()
+    parts = {"passive links": base}
+    Tm = sw.drive.link_tension(Pc).copy()
+    parts["muscles"] = st.forces(X, link_tension=Tm) - base
+    if sw.beta > 0:
+        parts["link damping"] = st.forces(X, link_tension=sw._cK * st.link_rates(X, U)) - base
+    if sw.spacing is not None:
+        parts["spacing regulariser"] = st.forces(X, link_tension=sw.spacing.tension(X).copy()) - base
+    if sw.bending is not None:
+        Fb = np.zeros_like(X)
+        sw.bending.add_forces(X, Fb)
+        parts["spine bending"] = Fb
+    parts["total"] = sum(parts.values())
+    return parts
+
+
+def main(run_dir, frames_path, out=None):
+    t_wall = time.time()
+    run = Run(run_dir)
+    cfg = SwimmerConfig.from_dict(run.config)
+    sw = Swimmer(cfg, check_dt=False)
+    grid, kind = sw.grid, cfg.fluid.kernel
+    h = grid.h
+    st = run["static"]
+    mid, left, right = (np.asarray(st[k]) for k in ("midline", "left", "right"))
+    nt = np.asarray(run["nodes"]["t"])
+    NX, NU = run["nodes"]["X"], run["nodes"]["U"]
+    mt = np.asarray(run["muscle"]["t"])
+    MPc = run["muscle"]["Pc"]
+    fr = np.load(frames_path)
+    ft = fr["t"]
+    if int(fr["nx"]) != grid.nx or int(fr["ny"]) != grid.ny or abs(float(fr["h"]) - h) > 1e-12:
+        sys.exit("the frames are not on the run's grid")
+    if sw.ramp > 0:
+        sys.exit("a run with an activation ramp: the muscles' tension would need the ramp factor")
+    # the node arclength (for the by-tenth split): each node's nearest spine node in the straight body
+    X0 = np.asarray(st["X0"])
+    s_spine = X0[mid, 0] - X0[mid, 0].min()
+    s_spine = s_spine / s_spine.max()
+    near = np.abs(X0[:, None, 0] - X0[None, mid, 0]).argmin(1)
+    s_node = s_spine[near]
+    tenth = np.minimum((s_node * 10).astype(int), 9)
+    rows = []
+    acc_t = np.zeros(10); acc_n = np.zeros(10); acc_c = np.zeros(10)
+    for k, tf in enumerate(ft):
+        i = int(np.argmin(np.abs(nt - tf)))
+        j = int(np.argmin(np.abs(mt - nt[i])))
+        if abs(nt[i] - tf) > 1e-3 or abs(mt[j] - nt[i]) > 1e-9:
+            sys.exit(f"no stored frame at t = {tf:.4f} s (nearest {nt[i]:.4f}, muscle {mt[j]:.4f})")
+        Xs = np.ascontiguousarray(NX[i], dtype=float)
+        Us = np.ascontiguousarray(NU[i], dtype=float)
+        parts = swimmer_parts(sw, Xs, Us, np.asarray(MPc[j], dtype=float))
+        Xt, Ut, Ft = fr["X_half"][k], fr["U"][k], fr["F"][k]
+        row = {"t_swimmer": float(nt[i]), "t_tethered": float(tf)}
+        pt = spread(Xt, Ft, grid, kind)
+        nt_ = l2(*pt, h)
+        row["tethered"] = {"rms_node_force": float(np.sqrt((Ft ** 2).sum(1).mean())),
+                           "net_force": net(Xt, Ft)[0].tolist(), "net_torque": net(Xt, Ft)[1],
+                           "power": float((Ft * Ut).sum()), "spread_l2": nt_}
+        for name, F in parts.items():
+            ps = spread(Xs, F, grid, kind)
+            row[name] = {"rms_node_force": float(np.sqrt((F ** 2).sum(1).mean())),
+                         "net_force": net(Xs, F)[0].tolist(), "net_torque": net(Xs, F)[1],
+                         "power": float((F * Us).sum()), "spread_l2": l2(*ps, h)}
+            if name == "total":
+                # the two spread fields: the tethered body's is moved onto the swimmer's nodes by
+                # spreading the tethers' forces from the swimmer's positions (the bodies have swum
+                # apart by a few body widths; the node paths are the same up to that rigid motion)
+                Fr = rotate_onto(Xt, Ft, Xs)
+                pr = spread(Xs, Fr, grid, kind)
+                row["total"]["minus_tethered_l2"] = l2(ps[0] - pr[0], ps[1] - pr[1], h)
+                row["total"]["cos_with_tethered"] = float(
+                    (np.sum(ps[0] * pr[0]) + np.sum(ps[1] * pr[1])) * h * h / (l2(*ps, h) * l2(*pr, h)))
+                # the nodal difference, along and across the spine's local tangent
+                tang = spine_tangent(Xs, mid, near)
+                D = F - Fr
+                dt_ = (D * tang).sum(1)
+                dn_ = D[:, 1] * tang[:, 0] - D[:, 0] * tang[:, 1]
+                for q in range(10):
+                    sel = tenth == q
+                    acc_t[q] += (dt_[sel] ** 2).mean()
+                    acc_n[q] += (dn_[sel] ** 2).mean()
+                    acc_c[q] += ((Fr[sel] ** 2).sum(1)).mean()
+        rows.append(row)
+    n = len(rows)
+    vort = vorticity_compare(run, fr, grid, left, right)
+    names = list(rows[0].keys())[2:]
+    summary = {}
+    for name in names:
+        summary[name] = {key: float(np.mean([r[name][key] for r in rows]))
+                         for key in rows[0][name] if not isinstance(rows[0][name][key], list)}
+        summary[name]["max_abs_net_force"] = float(np.max([np.abs(r[name]["net_force"]).max() for r in rows]))
+        summary[name]["max_abs_net_torque"] = float(np.max([abs(r[name]["net_torque"]) for r in rows]))
+    res = {
+        "run": str(run_dir), "frames": str(frames_path), "n_frames": n,
+        "window_s": [float(ft[0]), float(ft[-1])],
+        "mean_over_frames": summary,
+        "difference_by_tenth": {
+            "s_from": [q / 10 for q in range(10)],
+            "rms_along_spine": np.sqrt(acc_t / n).tolist(),
+            "rms_across_spine": np.sqrt(acc_n / n).tolist(),
+            "rms_tethered_force": np.sqrt(acc_c / n).tolist(),
+        },
+        "enstrophy": vort,
+        "units": "forces dyn/cm per node; power erg/s per cm of depth; spread_l2 the L2 norm of the projected "
+                 "force density over the domain (dyn/cm^3 * cm); enstrophy 1/s^2 * cm^2",
+    }
+    for name, s in summary.items():
+        print(f"{name:22s} rms|F| {s['rms_node_force']:10.4g}  power {s['power']:10.4g}  spread {s['spread_l2']:10.4g}"
+              + (f"  minus tethered {s['minus_tethered_l2']:10.4g}  cos {s['cos_with_tethered']:.3f}"
+                 if "minus_tethered_l2" in s else ""))
+    print("difference by tenth (along, across, tethered):")
+    for q in range(10):
+        print(f"  {q/10:.1f}: {res['difference_by_tenth']['rms_along_spine'][q]:9.4g} "
+              f"{res['difference_by_tenth']['rms_across_spine'][q]:9.4g} {res['difference_by_tenth']['rms_tethered_force'][q]:9.4g}")
+    print("enstrophy (inside, near, far):", json.dumps(vort["mean"]))
+    if out:
+        write_json(out, {"config": {"run": str(run_dir), "frames": str(frames_path)}, "result": res,
+                         "provenance": provenance({"run": str(run_dir)}, time.time() - t_wall)})
+        print("wrote", out)
+    return res
+
+
+def rotate_onto(Xa, Fa, Xb):
+    """Fa (forces at the nodes Xa) turned by the rigid rotation that best maps Xa onto Xb."""
+    P = Xa - Xa.mean(0)
+    Q = Xb - Xb.mean(0)
+    ang = np.arctan2((P[:, 0] * Q[:, 1] - P[:, 1] * Q[:, 0]).sum(), (P * Q).sum())
+    c, s = np.cos(ang), np.sin(ang)
+    return np.ascontiguousarray(Fa @ np.array([[c, -s], [s, c]]).T)
+
+
+def spine_tangent(X, mid, near):
+    """The unit tangent of the spine at each node's nearest spine node (head to tail)."""
+    S = X[mid]
+    t = np.gradient(S, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    return t[near]
+
+
+def outline(X, left, right):
+    return np.concatenate([X[left], X[right][::-1]])
+
+
+def regions(X, left, right, grid, band=3.0):
+    """Masks of the vorticity points (cell corners) inside the body outline, within band·h of a
+    node outside it, and the rest."""
+    h = grid.h
+    xc = grid.origin[0] + np.arange(grid.nx) * h
+    yc = grid.origin[1] + np.arange(grid.ny) * h
+    lo = X.min(0) - (band + 1) * h
+    hi = X.max(0) + (band + 1) * h
+    ix = np.flatnonzero((xc >= lo[0]) & (xc <= hi[0]))
+    iy = np.flatnonzero((yc >= lo[1]) & (yc <= hi[1]))
+    PX, PY = np.meshgrid(xc[ix], yc[iy])
+    pts = np.stack([PX.ravel(), PY.ravel()], 1)
+    inside = MPath(outline(X, left, right)).contains_points(pts).reshape(PX.shape)
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(X).query(pts)
+    nearb = (d.reshape(PX.shape) <= band * h) & ~inside
+    mi = np.zeros(grid.shape, bool)
+    mn = np.zeros(grid.shape, bool)
+    mi[np.ix_(iy, ix)] = inside
+    mn[np.ix_(iy, ix)] = nearb
+    return mi, mn
+
+
+def vorticity_compare(run, fr, grid, left, right):
+    h2 = grid.h ** 2
+    vt = np.asarray(run["vorticity"]["t"])
+    W = run["vorticity"]["w"]
+    nt = np.asarray(run["nodes"]["t"])
+    NX = run["nodes"]["X"]
+    out = {"swimmer": [], "tethered": []}
+    for k, tf in enumerate(fr["vort_t"]):
+        i = int(np.argmin(np.abs(vt - tf)))
+        n = int(np.argmin(np.abs(nt - vt[i])))
+        kn = int(np.argmin(np.abs(fr["t"] - tf)))
+        # only the instants at which both runs stored their nodes too (every 0.1 s at 50 and 20 a second)
+        if abs(vt[i] - tf) > 1e-3 or abs(nt[n] - vt[i]) > 1e-9 or abs(fr["t"][kn] - tf) > 1e-9:
+            continue
+        for who, w, X in (("swimmer", np.asarray(W[i], float), np.asarray(NX[n], float)),
+                          ("tethered", np.asarray(fr["vort"][k], float), np.asarray(fr["X"][kn], float))):
+            mi, mn = regions(X, left, right, grid)
+            e = w ** 2 * h2
+            out[who].append([float(e[mi].sum()), float(e[mn].sum()), float(e[~(mi | mn)].sum())])
+    mean = {who: np.mean(v, axis=0).tolist() for who, v in out.items() if v}
+    return {"n_frames": len(out["swimmer"]), "mean": mean,
+            "regions": "inside the outline of the sides; within 3 h of a node outside it; the rest"}
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 3:
+        sys.exit(__doc__)
+    main(sys.argv[1], sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else None)
