@@ -150,6 +150,26 @@ def waves(recs):
     return _of_kind(recs, "prescribed wave")
 
 
+FORCEFIELD = os.path.join(HERE, "data", "forcefield")
+
+
+def forcefield(name="VLWs_c0.003", root=FORCEFIELD):
+    """dev/swimming/forcefield.py's comparison of a muscle-driven run with the tethered body that
+    follows its nodes: (its JSON record, its vorticity crops as a dict of arrays), each None where
+    it is not stored."""
+    rec = crops = None
+    p = os.path.join(root, name + ".json")
+    if os.path.exists(p):
+        with open(p) as f:
+            rec = json.load(f)
+    p = os.path.join(root, name + "_vort.npz")
+    if os.path.exists(p):
+        with np.load(p) as d:
+            crops = {k: d[k] for k in d.files}
+    return rec, crops
+
+
+
 if __name__ == "__main__":
     recs = load()
     for r in tows(recs):

@@ -1,6 +1,8 @@
 """The nodal forces of a muscle-driven run against those of a tethered body that follows its nodes.
 
-usage: python forcefield.py RUN FRAMES.npz [OUT.json]
+usage: python forcefield.py RUN FRAMES.npz [OUT.json]   (FRAMES_RECORD=JSON: the frames run's freewave.py
+record, copied into OUT's configuration; CROPS=NPZ CROP_T=t1,t2,...: the vorticity about each body at those
+instants)
 
 RUN: a full muscle-driven run (its run.h5 stores every node at 50 frames a second and every muscle
 at 100 Hz). FRAMES.npz: freewave.py with SHAPE_NODES (that run's nodes, dev/swimming/extract_nodes.py)
@@ -26,6 +28,7 @@ dissipation on the periodic domain) inside the body outline, within 3 h of a nod
 and elsewhere, for both runs.
 """
 import json
+import os
 import sys
 import time
 
@@ -60,6 +63,11 @@ def spread(X, F, grid, kind):
 
 def l2(fu, fv, h):
     return float(np.sqrt((np.sum(fu ** 2) + np.sum(fv ** 2)) * h * h))
+
+
+def l2_grid_scale(fu, fv, h):
+    """The L2 norm of a field's grid-scale part (the field less its binomial average)."""
+    return l2(fu - smooth121(fu), fv - smooth121(fv), h)
 
 
 def net(X, F):
@@ -123,18 +131,25 @@ def main(run_dir, frames_path, out=None):
         Xs = np.ascontiguousarray(NX[i], dtype=float)
         Us = np.ascontiguousarray(NU[i], dtype=float)
         parts = swimmer_parts(sw, Xs, Us, np.asarray(MPc[j], dtype=float))
-        Xt, Ut, Ft = fr["X_half"][k], fr["U"][k], fr["F"][k]
+        Xt = fr["X_half"][k]
         row = {"t_swimmer": float(nt[i]), "t_tethered": float(tf)}
-        pt = spread(Xt, Ft, grid, kind)
-        nt_ = l2(*pt, h)
-        row["tethered"] = {"rms_node_force": float(np.sqrt((Ft ** 2).sum(1).mean())),
-                           "net_force": net(Xt, Ft)[0].tolist(), "net_torque": net(Xt, Ft)[1],
-                           "power": float((Ft * Ut).sum()), "spread_l2": nt_}
+        # the tethers' force over the steps before the frame (its slow part), and at the frame's step
+        avg = "F_avg" in fr.files
+        for name, (Ft, Ut) in ((("tethered", (fr["F_avg"][k], fr["U_avg"][k])),) if avg else ()) + \
+                (("tethered, one step", (fr["F"][k], fr["U"][k])),):
+            row[name] = {"rms_node_force": float(np.sqrt((Ft ** 2).sum(1).mean())),
+                         "net_force": net(Xt, Ft)[0].tolist(), "net_torque": net(Xt, Ft)[1],
+                         "power": float((Ft * Ut).sum())}
+            _p = spread(Xt, Ft, grid, kind)
+            row[name]["spread_l2"] = l2(*_p, h)
+            row[name]["spread_grid_scale_l2"] = l2_grid_scale(*_p, h)
+        Ft = fr["F_avg"][k] if avg else fr["F"][k]
         for name, F in parts.items():
             ps = spread(Xs, F, grid, kind)
             row[name] = {"rms_node_force": float(np.sqrt((F ** 2).sum(1).mean())),
                          "net_force": net(Xs, F)[0].tolist(), "net_torque": net(Xs, F)[1],
-                         "power": float((F * Us).sum()), "spread_l2": l2(*ps, h)}
+                         "power": float((F * Us).sum()), "spread_l2": l2(*ps, h),
+                         "spread_grid_scale_l2": l2_grid_scale(*ps, h)}
             if name == "total":
                 # the two spread fields: the tethered body's is moved onto the swimmer's nodes by
                 # spreading the tethers' forces from the swimmer's positions (the bodies have swum
@@ -175,11 +190,12 @@ def main(run_dir, frames_path, out=None):
             "rms_tethered_force": np.sqrt(acc_c / n).tolist(),
         },
         "enstrophy": vort,
+        "power": power_balance(run, fr, sw, float(ft[0]), float(ft[-1])),
         "units": "forces dyn/cm per node; power erg/s per cm of depth; spread_l2 the L2 norm of the projected "
                  "force density over the domain (dyn/cm^3 * cm); enstrophy 1/s^2 * cm^2",
     }
     for name, s in summary.items():
-        print(f"{name:22s} rms|F| {s['rms_node_force']:10.4g}  power {s['power']:10.4g}  spread {s['spread_l2']:10.4g}"
+        print(f"{name:22s} rms|F| {s['rms_node_force']:10.4g}  power {s['power']:10.4g}  spread {s['spread_l2']:10.4g} (grid scale {s['spread_grid_scale_l2']:9.4g})"
               + (f"  minus tethered {s['minus_tethered_l2']:10.4g}  cos {s['cos_with_tethered']:.3f}"
                  if "minus_tethered_l2" in s else ""))
     print("difference by tenth (along, across, tethered):")
@@ -188,10 +204,41 @@ def main(run_dir, frames_path, out=None):
               f"{res['difference_by_tenth']['rms_across_spine'][q]:9.4g} {res['difference_by_tenth']['rms_tethered_force'][q]:9.4g}")
     print("enstrophy (inside, near, far):", json.dumps(vort["mean"]))
     if out:
-        write_json(out, {"config": {"run": str(run_dir), "frames": str(frames_path)}, "result": res,
+        cfg = {"run": str(run_dir), "frames": str(frames_path), "run_config": run.config,
+               "run_provenance": run.provenance}
+        if os.environ.get("FRAMES_RECORD"):   # the freewave.py record of the run that wrote the frames
+            with open(os.environ["FRAMES_RECORD"]) as f:
+                fr_rec = json.load(f)
+            cfg["frames_config"], cfg["frames_provenance"] = fr_rec["config"], fr_rec["provenance"]
+        write_json(out, {"config": cfg, "result": res,
                          "provenance": provenance({"run": str(run_dir)}, time.time() - t_wall)})
         print("wrote", out)
     return res
+
+
+def power_balance(run, fr, sw, t0, t1):
+    """The mean power into the fluid over [t0, t1] (erg/s per cm of depth): the tethered body's from
+    every step (freewave.py's FRAMES series), the swimmer's from its 100-Hz energy record (the
+    muscles' power, less the rate of change of the elastic energy; the links' damping, sampled at
+    the node frames, is the part that stays in the body)."""
+    out = {}
+    if "step" in fr.files and len(fr["step"]):
+        S = fr["step"]
+        sel = (S[:, 0] >= t0) & (S[:, 0] <= t1)
+        out["tethered_every_step"] = float(S[sel, 1].mean())
+        out["tethered_spine_every_step"] = float(S[sel, 2].mean())
+        out["tethered_sides_every_step"] = float(S[sel, 1].mean() - S[sel, 2].mean())
+        out["tethered_step_power_std"] = float(S[sel, 1].std())
+        out["tethered_at_frames"] = float(np.mean([(fr["F"][k] * fr["U"][k]).sum() for k in range(len(fr["t"]))]))
+    e = run["energy"]
+    te = np.asarray(e["t"])
+    sel = (te >= t0 - 1e-9) & (te <= t1 + 1e-9)
+    out["swimmer_muscles"] = float(np.asarray(e["muscle_power"])[sel].mean())
+    el = np.asarray(e["elastic"])[sel]
+    out["swimmer_elastic_rate"] = float((el[-1] - el[0]) / (te[sel][-1] - te[sel][0]))
+    ke = np.asarray(e["kinetic"])[sel]
+    out["swimmer_fluid_kinetic_rate"] = float((ke[-1] - ke[0]) / (te[sel][-1] - te[sel][0]))
+    return out
 
 
 def rotate_onto(Xa, Fa, Xb):
@@ -239,13 +286,35 @@ def regions(X, left, right, grid, band=3.0):
     return mi, mn
 
 
+def smooth121(w):
+    """The periodic binomial average (1 2 1)/4 along each axis."""
+    a = 0.25 * (np.roll(w, 1, 0) + 2 * w + np.roll(w, -1, 0))
+    return 0.25 * (np.roll(a, 1, 1) + 2 * a + np.roll(a, -1, 1))
+
+
+def crop(w, X, grid, half=(1.0, 0.4)):
+    """The vorticity (cell corners) in a box of ±half (in L) about the body's centre: (array, origin)."""
+    h = grid.h
+    from lampreyib.body import LENGTH as L
+    c = X.mean(0)
+    ni, nj = int(round(half[0] * L / h)), int(round(half[1] * L / h))
+    i0, j0 = int(round(c[0] / h)) - ni, int(round(c[1] / h)) - nj
+    i1, j1 = i0 + 2 * ni, j0 + 2 * nj
+    ii = np.arange(i0, i1) % grid.nx
+    jj = np.arange(j0, j1) % grid.ny
+    return w[np.ix_(jj, ii)], (i0 * h, j0 * h)
+
+
 def vorticity_compare(run, fr, grid, left, right):
     h2 = grid.h ** 2
     vt = np.asarray(run["vorticity"]["t"])
     W = run["vorticity"]["w"]
     nt = np.asarray(run["nodes"]["t"])
     NX = run["nodes"]["X"]
-    out = {"swimmer": [], "tethered": []}
+    out = {"swimmer": [], "tethered": [], "swimmer_grid_scale": [], "tethered_grid_scale": []}
+    crops = {}
+    times = []
+    crop_t = [float(c) for c in os.environ.get("CROP_T", "").split(",") if c] if os.environ.get("CROPS") else []
     for k, tf in enumerate(fr["vort_t"]):
         i = int(np.argmin(np.abs(vt - tf)))
         n = int(np.argmin(np.abs(nt - vt[i])))
@@ -253,14 +322,35 @@ def vorticity_compare(run, fr, grid, left, right):
         # only the instants at which both runs stored their nodes too (every 0.1 s at 50 and 20 a second)
         if abs(vt[i] - tf) > 1e-3 or abs(nt[n] - vt[i]) > 1e-9 or abs(fr["t"][kn] - tf) > 1e-9:
             continue
+        times.append(float(vt[i]))
         for who, w, X in (("swimmer", np.asarray(W[i], float), np.asarray(NX[n], float)),
                           ("tethered", np.asarray(fr["vort"][k], float), np.asarray(fr["X"][kn], float))):
             mi, mn = regions(X, left, right, grid)
             e = w ** 2 * h2
             out[who].append([float(e[mi].sum()), float(e[mn].sum()), float(e[~(mi | mn)].sum())])
+            # its grid-scale part: the vorticity less its binomial (1 2 1)/4 x (1 2 1)/4 average
+            eg = (w - smooth121(w)) ** 2 * h2
+            out[who + "_grid_scale"].append([float(eg[mi].sum()), float(eg[mn].sum()), float(eg[~(mi | mn)].sum())])
+            if any(abs(tf - c) < 1e-3 for c in crop_t):
+                crops.setdefault(who, []).append(crop(w, X, grid))
+                crops.setdefault(who + "_X", []).append(X)
+        if any(abs(tf - c) < 1e-3 for c in crop_t):
+            crops.setdefault("t", []).append(float(vt[i]))
+    if crops:
+        # the vorticity about each body (its own box: the two bodies have swum apart), float32
+        np.savez_compressed(os.environ["CROPS"], t=np.asarray(crops["t"]),
+                            swimmer=np.asarray([c[0] for c in crops["swimmer"]], np.float32),
+                            swimmer_origin=np.asarray([c[1] for c in crops["swimmer"]]),
+                            tethered=np.asarray([c[0] for c in crops["tethered"]], np.float32),
+                            tethered_origin=np.asarray([c[1] for c in crops["tethered"]]),
+                            swimmer_X=np.asarray(crops["swimmer_X"], np.float32),
+                            tethered_X=np.asarray(crops["tethered_X"], np.float32),
+                            left=left, right=right, h=grid.h)
+        print("wrote", os.environ["CROPS"])
     mean = {who: np.mean(v, axis=0).tolist() for who, v in out.items() if v}
-    return {"n_frames": len(out["swimmer"]), "mean": mean,
-            "regions": "inside the outline of the sides; within 3 h of a node outside it; the rest"}
+    return {"n_frames": len(out["swimmer"]), "mean": mean, "t": times, "per_frame": out,
+            "regions": "inside the outline of the sides; within 3 h of a node outside it; the rest",
+            "grid_scale": "the vorticity less its (1 2 1)/4 x (1 2 1)/4 binomial average"}
 
 
 if __name__ == "__main__":
