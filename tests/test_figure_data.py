@@ -543,3 +543,45 @@ def test_envelope_of_a_stored_run_ends_at_its_tail_amplitude():
     assert s[0] == 0 and s[-1] == pytest.approx(1.0, abs=1e-15) and np.all(np.diff(s) > 0)
     assert A[-1] == pytest.approx(analyze(d)["A_L"], rel=1e-12)
     assert np.all((A > 0) & (A < 0.5))
+
+
+def test_forcefield_record_is_its_vorticity():
+    """The Body chapter's comparison of the muscle-driven VLWσ (c = 0.003, L/137) with the tethered
+    body that follows its nodes (dev/swimming/forcefield.py): the stored vorticity about each body
+    at three instants gives, recomputed here, the record's enstrophy inside the body's outline and
+    within 3 h of it, whole and at the grid scale, for both runs (to 1e-9); and both bodies are
+    free: the net force of every force the record sums is small next to its rms nodal force."""
+    rec, crops = _hydro.forcefield()
+    assert rec is not None and crops is not None, f"no record under {_hydro.FORCEFIELD}"
+    dev = os.path.join(os.path.dirname(FIGURES), "dev", "swimming")
+    if dev not in sys.path:
+        sys.path.insert(0, dev)
+    import forcefield as ff
+
+    from lampreyib.fluid import Grid
+
+    res = rec["result"]
+    en = res["enstrophy"]
+    h = float(crops["h"])
+    left, right = crops["left"], crops["right"]
+    assert len(crops["t"]) >= 3
+    for k, t in enumerate(crops["t"]):
+        i = int(np.argmin(np.abs(np.asarray(en["t"]) - t)))
+        assert abs(en["t"][i] - t) < 1e-9, t
+        for who in ("swimmer", "tethered"):
+            w = np.asarray(crops[who][k], float)
+            ox, oy = crops[who + "_origin"][k]
+            g = Grid(w.shape[1], w.shape[0], h, origin=(ox, oy))
+            X = np.asarray(crops[who + "_X"][k], float)
+            mi, mn = ff.regions(X, left, right, g)
+            # the crop's edges lie far outside both regions, so its (1 2 1) average there is the domain's
+            assert not (mi | mn)[[0, -1], :].any() and not (mi | mn)[:, [0, -1]].any()
+            e = w ** 2 * h * h
+            eg = (w - ff.smooth121(w)) ** 2 * h * h
+            # (both runs stored their vorticity as float32, as the crops do: the sums differ in order only)
+            want, want_g = en["per_frame"][who][i], en["per_frame"][who + "_grid_scale"][i]
+            assert e[mi].sum() == pytest.approx(want[0], rel=1e-9) and e[mn].sum() == pytest.approx(want[1], rel=1e-9)
+            assert eg[mi].sum() == pytest.approx(want_g[0], rel=1e-9) and eg[mn].sum() == pytest.approx(want_g[1], rel=1e-9)
+    for name, s in res["mean_over_frames"].items():
+        if s["rms_node_force"] > 0 and name in ("total", "tethered", "tethered, one step"):
+            assert s["max_abs_net_force"] < 1e-6 * s["rms_node_force"] * 1283, (name, s)
