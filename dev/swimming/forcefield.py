@@ -353,7 +353,42 @@ def vorticity_compare(run, fr, grid, left, right):
             "grid_scale": "the vorticity less its (1 2 1)/4 x (1 2 1)/4 binomial average"}
 
 
+def run_enstrophy(run_dir, t0, t1):
+    """One stored run's mean enstrophy over [t0, t1] by region (inside the outline, within 3 h, the
+    rest), whole and at the grid scale, at the instants where it stored both nodes and vorticity."""
+    run = Run(run_dir)
+    cfg = SwimmerConfig.from_dict(run.config)
+    from lampreyib.fluid import Grid
+
+    L, fc = 4 * np.pi, cfg.fluid
+    h = fc.Lx_L * L / fc.nx
+    w0 = run["vorticity"]["w"]
+    grid = Grid(w0.shape[2], w0.shape[1], h)
+    st = run["static"]
+    left, right = np.asarray(st["left"]), np.asarray(st["right"])
+    vt, nt = np.asarray(run["vorticity"]["t"]), np.asarray(run["nodes"]["t"])
+    out, outg = [], []
+    for i, t in enumerate(vt):
+        n = int(np.argmin(np.abs(nt - t)))
+        if not (t0 - 1e-9 <= t <= t1 + 1e-9) or abs(nt[n] - t) > 1e-9:
+            continue
+        w = np.asarray(w0[i], float)
+        mi, mn = regions(np.asarray(run["nodes"]["X"][n], float), left, right, grid)
+        e = w ** 2 * h * h
+        eg = (w - smooth121(w)) ** 2 * h * h
+        out.append([e[mi].sum(), e[mn].sum(), e[~(mi | mn)].sum()])
+        outg.append([eg[mi].sum(), eg[mn].sum(), eg[~(mi | mn)].sum()])
+    return np.mean(out, axis=0), np.mean(outg, axis=0), len(out)
+
+
 if __name__ == "__main__":
+    if len(sys.argv) >= 3 and sys.argv[1] == "--enstrophy":
+        # python forcefield.py --enstrophy RUN [T0 T1]: one run's enstrophy by region
+        a = sys.argv[2:]
+        e, eg, n = run_enstrophy(a[0], float(a[1]) if len(a) > 1 else 6.0, float(a[2]) if len(a) > 2 else 10.0)
+        print(f"{a[0]}: {n} frames; enstrophy inside / within 3 h / elsewhere {e.round(0)}; "
+              f"grid scale {eg.round(0)}")
+        sys.exit(0)
     if len(sys.argv) < 3:
         sys.exit(__doc__)
     main(sys.argv[1], sys.argv[2], sys.argv[3] if len(sys.argv) > 3 else None)
