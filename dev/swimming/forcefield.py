@@ -159,6 +159,15 @@ def main(run_dir, frames_path, out=None):
                 row["total"]["minus_tethered_l2"] = l2(ps[0] - pr[0], ps[1] - pr[1], h)
                 row["total"]["cos_with_tethered"] = float(
                     (np.sum(ps[0] * pr[0]) + np.sum(ps[1] * pr[1])) * h * h / (l2(*ps, h) * l2(*pr, h)))
+                # how the swimmer's net nodal force varies along each filament: its rms, and the rms
+                # of its mean over 5 neighbouring nodes (a force that changes sign from node to node
+                # falls in the mean)
+                for fil, idx in (("spine", mid), ("left", left), ("right", right)):
+                    G = F[idx]
+                    m5 = np.cumsum(np.vstack([np.zeros(2), G]), axis=0)
+                    m5 = (m5[5:] - m5[:-5]) / 5.0
+                    row["total"][f"rms_{fil}"] = float(np.sqrt((G ** 2).sum(1).mean()))
+                    row["total"][f"rms_{fil}_5node_mean"] = float(np.sqrt((m5 ** 2).sum(1).mean()))
                 # the nodal difference, along and across the spine's local tangent
                 tang = spine_tangent(Xs, mid, near)
                 D = F - Fr
