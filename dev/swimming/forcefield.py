@@ -37,22 +37,15 @@ from matplotlib.path import Path as MPath
 
 from lampreyib import ib
 from lampreyib.config import SwimmerConfig
+from lampreyib.fluid import spectral_solve_numpy
 from lampreyib.store import Run, provenance, write_json
 from lampreyib.swimmer import Swimmer
 
 
 def project(fu, fv, grid):
-    """The divergence-free part of a MAC force field (the discrete projection of the solver)."""
-    ax = grid.ax[None, :]
-    ay = grid.ay[:, None]
-    uh = np.fft.rfft2(fu)
-    vh = np.fft.rfft2(fv)
-    den = -(np.abs(ax) ** 2 + np.abs(ay) ** 2)
-    den[0, 0] = 1.0
-    phi = (ax * uh + ay * vh) / den
-    phi[0, 0] = 0.0
-    uh = uh + np.conj(ax) * phi
-    vh = vh + np.conj(ay) * phi
+    """The divergence-free part of a MAC force field (the solver's discrete projection,
+    lampreyib.fluid.spectral_solve_numpy with no time step and no viscosity)."""
+    uh, vh = spectral_solve_numpy(np.fft.rfft2(fu), np.fft.rfft2(fv), grid.ax, grid.ay, 1.0, 0.0)
     return np.fft.irfft2(uh, s=fu.shape), np.fft.irfft2(vh, s=fv.shape)
 
 
