@@ -69,6 +69,17 @@ def net(X, F):
     return F.sum(0), float((r[:, 0] * F[:, 1] - r[:, 1] * F[:, 0]).sum())
 
 
+def force_stats(X, F, U, grid, kind):
+    """One body's nodal forces F at X (node velocities U): the rms nodal force, the net force and
+    torque, the power sum F.U, and the L2 norms of the spread, divergence-free force density,
+    whole and at the grid scale; and that spread field."""
+    f, tq = net(X, F)
+    p = spread(X, F, grid, kind)
+    return {"rms_node_force": float(np.sqrt((F ** 2).sum(1).mean())), "net_force": f.tolist(),
+            "net_torque": tq, "power": float((F * U).sum()), "spread_l2": l2(*p, grid.h),
+            "spread_grid_scale_l2": l2_grid_scale(*p, grid.h)}, p
+
+
 def swimmer_parts(sw, X, U, Pc):
     """The swimmer's nodal force at (X, U, Pc), by part (as Swimmer._forces composes it)."""
     st = sw.ib.structure
@@ -130,19 +141,10 @@ def main(run_dir, frames_path, out=None):
         avg = "F_avg" in fr.files
         for name, (Ft, Ut) in ((("tethered", (fr["F_avg"][k], fr["U_avg"][k])),) if avg else ()) + \
                 (("tethered, one step", (fr["F"][k], fr["U"][k])),):
-            row[name] = {"rms_node_force": float(np.sqrt((Ft ** 2).sum(1).mean())),
-                         "net_force": net(Xt, Ft)[0].tolist(), "net_torque": net(Xt, Ft)[1],
-                         "power": float((Ft * Ut).sum())}
-            _p = spread(Xt, Ft, grid, kind)
-            row[name]["spread_l2"] = l2(*_p, h)
-            row[name]["spread_grid_scale_l2"] = l2_grid_scale(*_p, h)
+            row[name] = force_stats(Xt, Ft, Ut, grid, kind)[0]
         Ft = fr["F_avg"][k] if avg else fr["F"][k]
         for name, F in parts.items():
-            ps = spread(Xs, F, grid, kind)
-            row[name] = {"rms_node_force": float(np.sqrt((F ** 2).sum(1).mean())),
-                         "net_force": net(Xs, F)[0].tolist(), "net_torque": net(Xs, F)[1],
-                         "power": float((F * Us).sum()), "spread_l2": l2(*ps, h),
-                         "spread_grid_scale_l2": l2_grid_scale(*ps, h)}
+            row[name], ps = force_stats(Xs, F, Us, grid, kind)
             if name == "total":
                 # the two spread fields: the tethered body's is moved onto the swimmer's nodes by
                 # spreading the tethers' forces from the swimmer's positions (the bodies have swum
@@ -151,7 +153,7 @@ def main(run_dir, frames_path, out=None):
                 pr = spread(Xs, Fr, grid, kind)
                 row["total"]["minus_tethered_l2"] = l2(ps[0] - pr[0], ps[1] - pr[1], h)
                 row["total"]["cos_with_tethered"] = float(
-                    (np.sum(ps[0] * pr[0]) + np.sum(ps[1] * pr[1])) * h * h / (l2(*ps, h) * l2(*pr, h)))
+                    (np.sum(ps[0] * pr[0]) + np.sum(ps[1] * pr[1])) * h * h / (row["total"]["spread_l2"] * l2(*pr, h)))
                 # how the swimmer's net nodal force varies along each filament: its rms, and the rms
                 # of its mean over 5 neighbouring nodes (a force that changes sign from node to node
                 # falls in the mean)
