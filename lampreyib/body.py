@@ -877,3 +877,43 @@ class SpineBending:
         A = (D.T @ diags(self._k) @ D).tocoo()
         full = coo_matrix((A.data, (self.nodes[A.row], self.nodes[A.col])), shape=(self._n_nodes, self._n_nodes))
         return kron(full, identity(2), format="csr")
+
+
+def filament_filter(body, sigma):
+    """The sparse (N × N) matrix W of a Gaussian smoothing along each of the body's three
+    filaments (spine, left side, right side), for ``IBIntegrator(node_filter=W)``; ``sigma``:
+    the standard deviation in cm of arclength (the swimmer's ``numerics.filament_smooth_h``
+    times h). None if sigma is 0.
+
+    W_ij = g(s_i − s_j) / Σ_k g(s_k − s_j) for nodes i, j of one filament (g the Gaussian, cut at
+    4σ, s the rest arclength): every column sums to one, so the force of node j reaches the grid
+    spread over its neighbours without changing its sum, and the net force of the body on the
+    fluid is that of its nodes; and since the nodes move with Wᵀ J u, a uniform flow carries
+    every node with it. (Rows near a filament's end do not sum to one: a force uniform along the
+    filament reaches the grid less uniformly there.) The torque on the fluid, Σ (Wᵀ X)_j × F_j, differs from the nodes' Σ X_j × F_j by
+    Σ (Wᵀ X − X)_j × F_j, of the order of σ² times the curvature; the swimmer reports it."""
+    from scipy.sparse import coo_matrix
+
+    sigma = float(sigma)
+    if not (sigma >= 0 and np.isfinite(sigma)):
+        raise LampreyError(f"the filament smoothing must be ≥ 0 and finite, got {sigma!r}")
+    n = body.structure.n_nodes
+    if sigma == 0.0:
+        return None
+    rows, cols, vals = [], [], []
+    for idx in (body.midline, body.left, body.right):
+        idx = np.asarray(idx)
+        X = body.structure.X[idx]
+        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
+        d = s[:, None] - s[None, :]
+        g = np.exp(-0.5 * (d / sigma) ** 2)
+        g[np.abs(d) > 4.0 * sigma] = 0.0
+        g /= g.sum(axis=0, keepdims=True)
+        i, j = np.nonzero(g)
+        rows.append(idx[i]); cols.append(idx[j]); vals.append(g[i, j])
+    covered = np.zeros(n, bool)
+    for idx in (body.midline, body.left, body.right):
+        covered[np.asarray(idx)] = True
+    rest = np.flatnonzero(~covered)   # nodes of no filament (none in build_body's body): W = 1 there
+    rows.append(rest); cols.append(rest); vals.append(np.ones(rest.size))
+    return coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()

@@ -85,6 +85,14 @@ class NumericsConfig:
     #: second on L/137 and within the 10 s on the study's L/68. Left out of the written
     #: configuration at 0, so configurations (and hashes) of runs made before it are unchanged.
     spine_bending_c: float = field(default=0.0, metadata={"omit_default": True})
+    #: standard deviation, in grid spacings h, of a Gaussian smoothing along each filament
+    #: between the nodes and the delta function (lampreyib.body.filament_filter; 0: none, every
+    #: run before it). The grid receives the smoothed nodal forces and the nodes move with the
+    #: same smoothing of the interpolated velocity, so the power into the fluid is unchanged in
+    #: form and the net force exactly. The spine has 4.7 (L/137) to 9.4 (L/68) nodes a cell:
+    #: node-to-node force differences that the grid cannot resolve otherwise leak into flow at
+    #: the grid's scale. Left out of the written configuration at 0.
+    filament_smooth_h: float = field(default=0.0, metadata={"omit_default": True})
 
 
 @dataclass
@@ -171,7 +179,7 @@ class SwimmerConfig:
                 if f.name in ("kernel", "fft", "kappa") or (f.name == "Fmax" and v is None):
                     continue
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h",
-                                                                    "lateral_spacing_c", "spine_bending_c"))
+                                                                    "lateral_spacing_c", "spine_bending_c", "filament_smooth_h"))
         if not (0 < self.activation.duty < 1):
             raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
         from .fluid import FFT_BACKENDS, fftw_available

@@ -83,10 +83,16 @@ class IBIntegrator:
     strain_every : check the strain every this many steps.
     backend : None (compiled kernels for spreading, interpolation and link forces) or
         'numpy' (the NumPy references; the fluid's backend is the FluidSolver's own).
+    node_filter : optional sparse (N × N) matrix W between the nodes and the delta function:
+        the grid receives S(W F) and the nodes move with Wᵀ J u, so the power the structure
+        puts into the fluid is still F · (node velocity) and, where the columns of W sum to
+        one, the net force is unchanged and a uniform flow still carries every node. The
+        swimmer's ``numerics.filament_smooth_h`` builds W as a Gaussian along each filament
+        (:func:`lampreyib.body.filament_filter`). None: W = I.
     """
 
     def __init__(self, fluid, structure=None, X=None, kind="peskin4", force_fn=None, body_force=None,
-                 max_cfl=1.0, max_strain=1.0, strain_every=10, backend=None):
+                 max_cfl=1.0, max_strain=1.0, strain_every=10, backend=None, node_filter=None):
         if not isinstance(fluid, FluidSolver):
             raise LampreyError(f"fluid must be a FluidSolver, got {type(fluid).__name__}")
         self.fluid = fluid
@@ -101,6 +107,10 @@ class IBIntegrator:
         if backend not in (None, "cython", "numpy"):
             raise LampreyError(f"backend must be None, 'cython' or 'numpy', got {backend!r}")
         self.backend = backend
+        # W (N × N, sparse): the nodes' forces reach the grid as W F and the nodes move with
+        # Wᵀ J u (see node_filter in the class docstring); None: W = I
+        self.node_filter = None if node_filter is None else node_filter.tocsr()
+        self._node_filter_T = None if node_filter is None else node_filter.T.tocsr()
         # compiled kernels called directly on the integrator's own arrays (validated once
         # here and by construction each step) instead of through the checking wrappers
         self._fast = ib._backend(backend) == "cython"
@@ -192,11 +202,15 @@ class IBIntegrator:
                     idx, w = self._st[0]
                     ib._ib.mac_stencil(self.X, h, self._kcode, g.ny, g.nx, idx, w)
                     ib._ib.interp_mac_stencil(idx, w, u0, v0, U0, self._kcode)
+                    if self._node_filter_T is not None:
+                        U0 = np.ascontiguousarray(self._node_filter_T @ U0)
                     # X^n is finite (checked when it was made), so a non-finite X^{n+1/2} is U0's
                     if not ib._ib.axpy_finite(self.X, U0, 0.5 * dt, Xh):
                         raise LampreyError("the interpolated node velocity is not finite")
                 else:
                     U0 = ib.interp_mac(u0, v0, self.X, h, kind=self.kind, backend=self.backend)
+                    if self._node_filter_T is not None:
+                        U0 = self._node_filter_T @ U0
                     Xh = self.X + (0.5 * dt) * U0
                 th = fl.t + 0.5 * dt
                 if self.force_fn is not None:
@@ -204,7 +218,8 @@ class IBIntegrator:
                 else:
                     F = self._structure_forces(Xh)
                 # spread F/ρ straight into the right-hand side (force density / ρ)
-                Fs = F * (1.0 / fl.rho) if fl.rho != 1.0 else F
+                Fs = F if self.node_filter is None else np.ascontiguousarray(self.node_filter @ F)
+                Fs = Fs * (1.0 / fl.rho) if fl.rho != 1.0 else Fs
                 if self._fast and Fs.shape == Xh.shape:
                     if not ib._ib.all_finite(Fs):
                         raise LampreyError("the structure forces are not finite")
@@ -238,6 +253,8 @@ class IBIntegrator:
                     Uh = ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh, h, kind=self.kind, backend=self.backend)
                 except LampreyError as exc:
                     self._fail(dt, f"non-finite fluid velocity ({exc})", np.nan, self._dt_hint())
+            if self._node_filter_T is not None:
+                Uh = np.ascontiguousarray(self._node_filter_T @ Uh)
             if self._fast:
                 Xn = np.empty_like(self.X)
                 finite = ib._ib.axpy_finite(self.X, Uh, dt, Xn)
@@ -322,8 +339,9 @@ class IBIntegrator:
 # ----------------------------------------------------------------------------------------
 
 
-def _jps_operator(grid, X, K, kind):
-    """LinearOperator x ↦ J P S K x on R^{2N} (unknowns ordered as X.ravel())."""
+def _jps_operator(grid, X, K, kind, node_filter=None):
+    """LinearOperator x ↦ J P S K x on R^{2N} (unknowns ordered as X.ravel()); with a node
+    filter W (N × N), x ↦ Wᵀ J P S W K x."""
     h = grid.h
     N = X.shape[0]
     shape = grid.shape
@@ -333,30 +351,34 @@ def _jps_operator(grid, X, K, kind):
         if np.iscomplexobj(x):
             return matvec(x.real) + 1j * matvec(x.imag)
         F = (K @ x).reshape(N, 2)
+        if node_filter is not None:
+            F = node_filter @ F
         fu, fv = ib.spread_mac(X, F, shape, h, kind=kind)
         uh = sfft.rfft2(fu, workers=1)
         vh = sfft.rfft2(fv, workers=1)
         uh, vh = spectral_solve_numpy(uh, vh, grid.ax, grid.ay, 1.0, 0.0)
         pu = sfft.irfft2(uh, s=shape, workers=1)
         pv = sfft.irfft2(vh, s=shape, workers=1)
-        return ib.interp_mac(pu, pv, X, h, kind=kind).ravel()
+        U = ib.interp_mac(pu, pv, X, h, kind=kind)
+        return (U if node_filter is None else node_filter.T @ U).ravel()
 
     return spla.LinearOperator((2 * N, 2 * N), matvec=matvec, dtype=float)
 
 
 def stiffness_dt_limit(grid, structure, X=None, rho=1.0, kind="peskin4", tol=1e-4, link_tension=None,
-                       extra_K=None):
+                       extra_K=None, node_filter=None):
     """Δt_c = 2 sqrt(ρ / λ_max(J P S K)) [s], the explicit-coupling stability limit of the
     structure at positions X (default ``structure.X``); returns (dt_c, λ_max). ``extra_K``: an
     optional (2N × 2N) sparse stiffness of forces the structure does not hold itself (for
-    example :meth:`lampreyib.body.SpineBending.stiffness_matrix`), added to its own."""
+    example :meth:`lampreyib.body.SpineBending.stiffness_matrix`), added to its own;
+    ``node_filter``: the integrator's W, if any."""
     X = structure.X if X is None else np.ascontiguousarray(X, dtype=np.float64)
     K = structure.stiffness_matrix(X, link_tension=link_tension)
     if extra_K is not None:
         K = (K + extra_K).tocsr()
     if K.nnz == 0 or not np.any(K.data):
         return np.inf, 0.0
-    op = _jps_operator(grid, X, K, kind)
+    op = _jps_operator(grid, X, K, kind, node_filter)
     n = op.shape[0]
     if n <= 4:
         M = np.column_stack([op.matvec(e) for e in np.eye(n)])

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.fft import next_fast_len
 
 from . import activation as act
-from .body import BodyConfig, SpacingRegulariser, SpineBending, build_body
+from .body import BodyConfig, SpacingRegulariser, SpineBending, build_body, filament_filter
 from .codes import parse_code
 from .config import SwimmerConfig
 from .errors import LampreyError
@@ -112,12 +112,18 @@ class Swimmer:
         if 0 < self.tau_v < self.dt:
             raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
         fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu, kappa=fc.kappa, fft=fc.fft)
+        sig_f = float(config.numerics.filament_smooth_h)
+        if not (sig_f >= 0 and np.isfinite(sig_f)):
+            raise LampreyError(f"numerics.filament_smooth_h = {sig_f!r} must be ≥ 0 and finite")
+        self.node_filter = filament_filter(b, sig_f * h) if sig_f > 0 else None
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
-                               max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain)
+                               max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain,
+                               node_filter=self.node_filter)
         if check_dt:
             # the links' explicit damping (numerics.link_damping_s) lowers the limit: damped_dt_limit
             dt_c, _ = stiffness_dt_limit(self.grid, s, X, rho=fc.rho, kind=fc.kernel,
-                                         extra_K=None if self.bending is None else self.bending.stiffness_matrix())
+                                         extra_K=None if self.bending is None else self.bending.stiffness_matrix(),
+                                         node_filter=self.node_filter)
             self.dt_limit = damped_dt_limit(dt_c, self.beta)
             if self.dt >= self.dt_limit:
                 damp = (f" with the link damping {self.beta:g} s (without it {dt_c:.3g} s)" if self.beta > 0 else "")
