@@ -885,13 +885,19 @@ def filament_filter(body, sigma):
     the standard deviation in cm of arclength (the swimmer's ``numerics.filament_smooth_h``
     times h). None if sigma is 0.
 
-    W_ij = g(s_i − s_j) / Σ_k g(s_k − s_j) for nodes i, j of one filament (g the Gaussian, cut at
-    4σ, s the rest arclength): every column sums to one, so the force of node j reaches the grid
-    spread over its neighbours without changing its sum, and the net force of the body on the
-    fluid is that of its nodes; and since the nodes move with Wᵀ J u, a uniform flow carries
-    every node with it. (Rows near a filament's end do not sum to one: a force uniform along the
-    filament reaches the grid less uniformly there.) The torque on the fluid, Σ (Wᵀ X)_j × F_j, differs from the nodes' Σ X_j × F_j by
-    Σ (Wᵀ X − X)_j × F_j, of the order of σ² times the curvature; the swimmer reports it."""
+    W_ij = g_j(s_i − s_j) / Σ_k g_j(s_k − s_j) for nodes i, j of one filament (s the rest
+    arclength; g_j a Gaussian of standard deviation σ_j = min(σ, d_j/4), d_j node j's distance
+    to the nearer end of its filament, cut at 4σ_j): every column sums to one, so the force of
+    node j reaches the grid spread over its neighbours without changing its sum, and the net
+    force of the body on the fluid is that of its nodes; and since the nodes move with Wᵀ J u, a
+    uniform flow carries every node with it. Each column is symmetric about its node, so node
+    j's velocity is a symmetric mean of its neighbours' and a velocity varying linearly along
+    the filament is kept; near an end the smoothing narrows, to none at the end node itself.
+    (Rows near an end do not sum to one: a force uniform along the filament reaches the grid
+    less uniformly there.) W alone would change the torque on the
+    fluid, to Σ (Wᵀ X)_j × F_j, by Σ (Wᵀ X − X)_j × F_j (of the order of σ² times the
+    curvature); :class:`lampreyib.ibsolver.NodeFilter` adds the rank-one term that keeps it,
+    and the swimmer uses that."""
     from scipy.sparse import coo_matrix
 
     sigma = float(sigma)
@@ -905,9 +911,12 @@ def filament_filter(body, sigma):
         idx = np.asarray(idx)
         X = body.structure.X[idx]
         s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
+        sig_j = np.minimum(sigma, 0.25 * np.minimum(s, s[-1] - s))   # narrower towards the ends
         d = s[:, None] - s[None, :]
-        g = np.exp(-0.5 * (d / sigma) ** 2)
-        g[np.abs(d) > 4.0 * sigma] = 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = np.exp(-0.5 * (d / sig_j[None, :]) ** 2)
+        g[np.abs(d) > 4.0 * sig_j[None, :] * (1 + 1e-12)] = 0.0
+        g[np.arange(s.size), np.arange(s.size)] = 1.0                 # the end nodes (σ_j = 0): g = δ
         g /= g.sum(axis=0, keepdims=True)
         i, j = np.nonzero(g)
         rows.append(idx[i]); cols.append(idx[j]); vals.append(g[i, j])

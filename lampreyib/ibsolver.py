@@ -51,7 +51,7 @@ from .errors import LampreyError
 from .fluid import FluidSolver, Grid, spectral_solve_numpy
 from .structure import Structure
 
-__all__ = ["Grid", "FluidSolver", "IBIntegrator", "safe_dt", "stiffness_dt_limit", "damped_dt_limit", "BlowUp"]
+__all__ = ["Grid", "FluidSolver", "IBIntegrator", "NodeFilter", "safe_dt", "stiffness_dt_limit", "damped_dt_limit", "BlowUp"]
 
 
 class BlowUp(LampreyError):
@@ -61,6 +61,56 @@ class BlowUp(LampreyError):
     def __init__(self, msg, t=None, step=None, quantity=None, value=None):
         super().__init__(msg)
         self.t, self.step, self.quantity, self.value = t, step, quantity, value
+
+
+def _perp(a):
+    """(−a_y, a_x) of each row: a × b = perp(a) · b in 2D."""
+    return np.column_stack((-a[:, 1], a[:, 0]))
+
+
+class NodeFilter:
+    r"""A linear map M between the nodes and the delta function: the grid receives S(M F) and
+    the nodes move with Mᵀ J u, so the power the nodes' forces put into the fluid is still
+    F · (node velocity), step by step.
+
+    M = W − p eᵀ / R², built from a sparse (N × N) matrix W whose columns sum to one (for
+    example :func:`lampreyib.body.filament_filter`) and, at the positions X where it acts,
+    p = perp(X − X̄) (X̄ the mean node position), R² = Σ |X_j − X̄|², e = perp(Wᵀ X − X). The
+    rank-one term undoes what W alone does to the torque: with it,
+
+    * Σ (M F) = Σ F and Σ X × (M F) = Σ X × F exactly (the fluid receives the nodes' net force
+      and torque, so a free swimmer stays free);
+    * a uniform flow and a rigid rotation of the fluid move every node with them exactly
+      (Mᵀ J u = J u for both, since J reproduces them).
+
+    W's rows need not sum to one (near a filament's end they do not)."""
+
+    def __init__(self, W):
+        self.W = W.tocsr()
+        self.WT = W.T.tocsr()
+        cols = np.asarray(self.W.sum(axis=0)).ravel()
+        if cols.size and np.abs(cols - 1.0).max() > 1e-10:
+            raise LampreyError(f"a node filter's columns must sum to one (the net force is kept); they are off "
+                               f"by up to {np.abs(cols - 1.0).max():.3g}")
+        self._key = None
+
+    def _terms(self, X):
+        if self._key is None or self._key[0] is not X or not np.array_equal(self._key[1], X):
+            r = X - X.mean(axis=0)
+            p = _perp(r)
+            e = _perp(self.WT @ X - X)
+            self._key = (X, X.copy(), p, e, float(np.sum(r * r)))
+        return self._key[2:]
+
+    def forces(self, F, X):
+        """M F at node positions X."""
+        p, e, R2 = self._terms(X)
+        return np.ascontiguousarray(self.W @ F - p * (float(np.sum(e * F)) / R2))
+
+    def velocities(self, U, X):
+        """Mᵀ U at node positions X (U: the interpolated J u)."""
+        p, e, R2 = self._terms(X)
+        return np.ascontiguousarray(self.WT @ U - e * (float(np.sum(p * U)) / R2))
 
 
 class IBIntegrator:
@@ -83,12 +133,10 @@ class IBIntegrator:
     strain_every : check the strain every this many steps.
     backend : None (compiled kernels for spreading, interpolation and link forces) or
         'numpy' (the NumPy references; the fluid's backend is the FluidSolver's own).
-    node_filter : optional sparse (N × N) matrix W between the nodes and the delta function:
-        the grid receives S(W F) and the nodes move with Wᵀ J u, so the power the structure
-        puts into the fluid is still F · (node velocity) and, where the columns of W sum to
-        one, the net force is unchanged and a uniform flow still carries every node. The
-        swimmer's ``numerics.filament_smooth_h`` builds W as a Gaussian along each filament
-        (:func:`lampreyib.body.filament_filter`). None: W = I.
+    node_filter : optional :class:`NodeFilter` M (or the sparse W to build one) between the
+        nodes and the delta function: the grid receives S(M F) and the nodes move with
+        Mᵀ J u. The swimmer's ``numerics.filament_smooth_h`` builds W as a Gaussian along each
+        filament (:func:`lampreyib.body.filament_filter`). None: M = I.
     """
 
     def __init__(self, fluid, structure=None, X=None, kind="peskin4", force_fn=None, body_force=None,
@@ -107,10 +155,10 @@ class IBIntegrator:
         if backend not in (None, "cython", "numpy"):
             raise LampreyError(f"backend must be None, 'cython' or 'numpy', got {backend!r}")
         self.backend = backend
-        # W (N × N, sparse): the nodes' forces reach the grid as W F and the nodes move with
-        # Wᵀ J u (see node_filter in the class docstring); None: W = I
-        self.node_filter = None if node_filter is None else node_filter.tocsr()
-        self._node_filter_T = None if node_filter is None else node_filter.T.tocsr()
+        # M: the nodes' forces reach the grid as M F and the nodes move with Mᵀ J u (NodeFilter)
+        if node_filter is not None and not isinstance(node_filter, NodeFilter):
+            node_filter = NodeFilter(node_filter)
+        self.node_filter = node_filter
         # compiled kernels called directly on the integrator's own arrays (validated once
         # here and by construction each step) instead of through the checking wrappers
         self._fast = ib._backend(backend) == "cython"
@@ -202,15 +250,15 @@ class IBIntegrator:
                     idx, w = self._st[0]
                     ib._ib.mac_stencil(self.X, h, self._kcode, g.ny, g.nx, idx, w)
                     ib._ib.interp_mac_stencil(idx, w, u0, v0, U0, self._kcode)
-                    if self._node_filter_T is not None:
-                        U0 = np.ascontiguousarray(self._node_filter_T @ U0)
+                    if self.node_filter is not None:
+                        U0 = self.node_filter.velocities(U0, self.X)
                     # X^n is finite (checked when it was made), so a non-finite X^{n+1/2} is U0's
                     if not ib._ib.axpy_finite(self.X, U0, 0.5 * dt, Xh):
                         raise LampreyError("the interpolated node velocity is not finite")
                 else:
                     U0 = ib.interp_mac(u0, v0, self.X, h, kind=self.kind, backend=self.backend)
-                    if self._node_filter_T is not None:
-                        U0 = self._node_filter_T @ U0
+                    if self.node_filter is not None:
+                        U0 = self.node_filter.velocities(U0, self.X)
                     Xh = self.X + (0.5 * dt) * U0
                 th = fl.t + 0.5 * dt
                 if self.force_fn is not None:
@@ -218,7 +266,7 @@ class IBIntegrator:
                 else:
                     F = self._structure_forces(Xh)
                 # spread F/ρ straight into the right-hand side (force density / ρ)
-                Fs = F if self.node_filter is None else np.ascontiguousarray(self.node_filter @ F)
+                Fs = F if self.node_filter is None else self.node_filter.forces(F, Xh)
                 Fs = Fs * (1.0 / fl.rho) if fl.rho != 1.0 else Fs
                 if self._fast and Fs.shape == Xh.shape:
                     if not ib._ib.all_finite(Fs):
@@ -253,8 +301,8 @@ class IBIntegrator:
                     Uh = ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh, h, kind=self.kind, backend=self.backend)
                 except LampreyError as exc:
                     self._fail(dt, f"non-finite fluid velocity ({exc})", np.nan, self._dt_hint())
-            if self._node_filter_T is not None:
-                Uh = np.ascontiguousarray(self._node_filter_T @ Uh)
+            if self.node_filter is not None:
+                Uh = self.node_filter.velocities(Uh, Xh)
             if self._fast:
                 Xn = np.empty_like(self.X)
                 finite = ib._ib.axpy_finite(self.X, Uh, dt, Xn)
@@ -341,7 +389,7 @@ class IBIntegrator:
 
 def _jps_operator(grid, X, K, kind, node_filter=None):
     """LinearOperator x ↦ J P S K x on R^{2N} (unknowns ordered as X.ravel()); with a node
-    filter W (N × N), x ↦ Wᵀ J P S W K x."""
+    filter M (:class:`NodeFilter`), x ↦ Mᵀ J P S M K x."""
     h = grid.h
     N = X.shape[0]
     shape = grid.shape
@@ -352,7 +400,7 @@ def _jps_operator(grid, X, K, kind, node_filter=None):
             return matvec(x.real) + 1j * matvec(x.imag)
         F = (K @ x).reshape(N, 2)
         if node_filter is not None:
-            F = node_filter @ F
+            F = node_filter.forces(F, X)
         fu, fv = ib.spread_mac(X, F, shape, h, kind=kind)
         uh = sfft.rfft2(fu, workers=1)
         vh = sfft.rfft2(fv, workers=1)
@@ -360,7 +408,7 @@ def _jps_operator(grid, X, K, kind, node_filter=None):
         pu = sfft.irfft2(uh, s=shape, workers=1)
         pv = sfft.irfft2(vh, s=shape, workers=1)
         U = ib.interp_mac(pu, pv, X, h, kind=kind)
-        return (U if node_filter is None else node_filter.T @ U).ravel()
+        return (U if node_filter is None else node_filter.velocities(U, X)).ravel()
 
     return spla.LinearOperator((2 * N, 2 * N), matvec=matvec, dtype=float)
 
@@ -371,13 +419,15 @@ def stiffness_dt_limit(grid, structure, X=None, rho=1.0, kind="peskin4", tol=1e-
     structure at positions X (default ``structure.X``); returns (dt_c, λ_max). ``extra_K``: an
     optional (2N × 2N) sparse stiffness of forces the structure does not hold itself (for
     example :meth:`lampreyib.body.SpineBending.stiffness_matrix`), added to its own;
-    ``node_filter``: the integrator's W, if any."""
+    ``node_filter``: the integrator's :class:`NodeFilter` (or its W), if any."""
     X = structure.X if X is None else np.ascontiguousarray(X, dtype=np.float64)
     K = structure.stiffness_matrix(X, link_tension=link_tension)
     if extra_K is not None:
         K = (K + extra_K).tocsr()
     if K.nnz == 0 or not np.any(K.data):
         return np.inf, 0.0
+    if node_filter is not None and not isinstance(node_filter, NodeFilter):
+        node_filter = NodeFilter(node_filter)
     op = _jps_operator(grid, X, K, kind, node_filter)
     n = op.shape[0]
     if n <= 4:

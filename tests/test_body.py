@@ -435,3 +435,39 @@ def test_spine_bending_force_is_its_stiffness_matrix_times_x(body):
     F = sb.add_forces(X, np.zeros_like(X))
     FK = -(sb.stiffness_matrix() @ X.ravel()).reshape(-1, 2)
     np.testing.assert_allclose(F, FK, rtol=0, atol=1e-9 * np.abs(F).max())
+
+
+def test_filament_filter_is_a_gaussian_along_each_filament(body):
+    """body.filament_filter(σ): every column sums to one (the net force is kept), and on the
+    interior of each filament (beyond 8σ of its ends, where no column is cut) a sinusoid along the arclength of wavelength λ comes out scaled by
+    the Gaussian's transfer function exp(−2π²σ²/λ²), within 1e-3 of its amplitude: the body's
+    wave (0.8 L) passes with 0.99, two grid spacings of the study's grid are cut to 0.7 %."""
+    h = 7.5 * body.length / 512          # the study's grid, L/68
+    W = B.filament_filter(body, h)
+    assert B.filament_filter(body, 0.0) is None
+    assert np.abs(np.asarray(W.sum(axis=0)).ravel() - 1.0).max() < 1e-12
+    X = body.structure.X
+    for idx in (body.midline, body.left, body.right):
+        s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X[idx], axis=0), axis=1))]
+        inner = (s > 9 * h) & (s < s[-1] - 9 * h)   # columns cut by an end reach 8σ in
+        for lam in (0.8 * body.length, 0.1 * body.length, 2 * h, 4 * h):
+            f = np.zeros((X.shape[0], 2))
+            f[idx, 0] = np.cos(2 * np.pi * s / lam)
+            f[idx, 1] = np.sin(2 * np.pi * s / lam)
+            g = W @ f
+            want = np.exp(-2 * np.pi ** 2 * h ** 2 / lam ** 2)
+            assert np.abs(g[idx][inner] - want * f[idx][inner]).max() < 1e-3, (lam, want)
+    # each column is symmetric about its node on the evenly spaced spine, ends included (the
+    # smoothing narrows there): its first moment vanishes
+    sm = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X[body.midline], axis=0), axis=1))]
+    Wm = W[body.midline][:, body.midline].toarray()
+    assert np.abs((Wm * (sm[:, None] - sm[None, :])).sum(axis=0)).max() < 1e-12
+    assert Wm[0, 0] == 1.0 and Wm[-1, -1] == 1.0
+    # nodes of one filament are not mixed with another's
+    Wc = W.tocoo()
+    fil = np.full(X.shape[0], -1)
+    for k, idx in enumerate((body.midline, body.left, body.right)):
+        fil[idx] = k
+    assert np.all(fil[Wc.row] == fil[Wc.col])
+    with pytest.raises(LampreyError, match="filament smoothing"):
+        B.filament_filter(body, -1.0)

@@ -200,3 +200,76 @@ def test_safe_dt_takes_the_link_damping():
     assert safe_dt(g, st, X, safety=0.5) == pytest.approx(0.5 * dtc, rel=1e-3)
     assert safe_dt(g, st, X, safety=0.5, link_damping=dtc) == pytest.approx(0.5 * damped_dt_limit(dtc, dtc), rel=1e-3)
     assert damped_dt_limit(dtc, dtc) == pytest.approx((np.sqrt(2) - 1) * dtc, rel=1e-12)
+
+
+@pytest.mark.parametrize("backend", [None, "numpy"])
+def test_node_filter_keeps_rigid_motions_net_force_torque_and_power(backend):
+    """With the body's filament filter (a W whose columns sum to one but whose rows near the
+    filaments' ends do not) in a NodeFilter M:
+    (1) a uniform flow and a rigid rotation of the fluid carry every node with them exactly
+        (the nodes move with Mᵀ J u; with W J u the end nodes would lag or lead by up to 13 %,
+        and with Wᵀ J u alone a rotation would bend the curved filaments);
+    (2) M F has the nodes' net force and torque, to round-off;
+    (3) the power the nodes' forces put into the fluid over a step, Σ F · U, equals the grid's
+        h² Σ f · ½(uⁿ + uⁿ⁺¹) with f = S(M F), to round-off;
+    (4) the fluid's momentum grows by Σ F per unit time."""
+    from lampreyib import ib
+    from lampreyib.body import build_body, filament_filter
+    from lampreyib.ibsolver import NodeFilter
+
+    body = build_body()
+    L = body.length
+    g = Grid(128, 64, 2.0 * L / 128)
+    X = body.structure.X.copy()
+    X[:, 0] += 0.5 * L
+    X[:, 1] += 0.5 * g.Ly
+    # a curved body, so that Wᵀ X ≠ X
+    X[:, 1] += 0.1 * L * np.sin(2 * np.pi * (X[:, 0] - X[:, 0].min()) / (0.8 * L))
+    W = filament_filter(body, 2 * g.h)
+    rows = np.asarray(W.sum(axis=1)).ravel()
+    assert rows.min() < 0.95 and rows.max() > 1.1
+    M = NodeFilter(W)
+    zero = np.zeros_like(X)
+    cyt = "numpy" if backend == "numpy" else "cython"
+    dt = 1e-4
+    x0 = np.array([0.5 * g.Lx, 0.5 * g.Ly])
+    xu, yu = g.coords("u")
+    xv, yv = g.coords("v")
+    motions = (("uniform", (np.full(g.shape, 1.5), np.full(g.shape, -0.5)),
+                lambda P: np.broadcast_to([1.5, -0.5], P.shape)),
+               ("rotation", (-0.3 * (yu - x0[1]), 0.3 * (xv - x0[0])),
+                lambda P: 0.3 * np.column_stack((-(P[:, 1] - x0[1]), P[:, 0] - x0[0]))))
+    for name, (u, v), vel in motions:
+        U_j = ib.interp_mac(u, v, X, g.h)
+        assert np.abs(U_j - vel(X)).max() < 1e-12            # J reproduces the motion
+        assert np.abs(M.velocities(U_j, X) - vel(X)).max() < 1e-12, name
+        assert np.abs(W.T @ U_j - vel(X)).max() > 1e-4 or name == "uniform"
+        assert np.abs(W @ U_j - vel(X)).max() > 0.1
+        fl = FluidSolver(g, rho=1.0, mu=0.0, backend=cyt)
+        fl.set_velocity(u, v)
+        it = IBIntegrator(fl, X=X, force_fn=lambda t, X, V: zero, node_filter=M, backend=backend)
+        it.step(dt)
+        if name == "uniform":   # the fluid stays uniform: the step moves the nodes exactly
+            assert np.abs(it.X - (X + dt * np.array([1.5, -0.5]))).max() < 1e-12
+    F = np.random.default_rng(3).standard_normal(X.shape) * 10.0
+    G = M.forces(F, X)
+
+    def torque(P, F):
+        return np.sum(P[:, 0] * F[:, 1] - P[:, 1] * F[:, 0])
+
+    assert np.abs(G.sum(axis=0) - F.sum(axis=0)).max() < 1e-12 * np.abs(F).sum()
+    assert abs(torque(X, G) - torque(X, F)) < 1e-12 * np.abs(F).sum() * np.abs(X).max()
+    assert abs(torque(X, W @ F) - torque(X, F)) > 1e-6 * np.abs(F).sum() * np.abs(X).max()
+    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=cyt)
+    it = IBIntegrator(fl, X=X, force_fn=lambda t, X, V: F, node_filter=W, backend=backend)
+    it.step(dt)
+    u0, v0 = fl.u.copy(), fl.v.copy()
+    it.step(dt)
+    fu, fv = ib.spread_mac(it.X_half, it.node_filter.forces(F, it.X_half), g.shape, g.h, kind="peskin4")
+    grid_power = g.h ** 2 * (np.sum(fu * 0.5 * (u0 + fl.u)) + np.sum(fv * 0.5 * (v0 + fl.v)))
+    node_power = float(np.sum(F * it.U))
+    assert abs(node_power - grid_power) < 1e-10 * np.abs(F).sum() * np.abs(it.U).max()
+    mom = g.h ** 2 * np.array([fl.u.sum(), fl.v.sum()])
+    assert np.abs(mom - 2 * dt * F.sum(axis=0)).max() < 1e-9 * np.abs(F).sum() * dt
+    with pytest.raises(LampreyError, match="columns must sum to one"):
+        NodeFilter(W.T)

@@ -55,6 +55,42 @@ def test_internal_forces_sum_to_zero_force_and_torque(spacing_c, beta, bend):
         assert abs(torque) <= 1e-12 * scale * np.abs(X).max()
 
 
+def test_filament_smoothing_leaves_the_fluid_zero_net_force_and_torque():
+    """numerics.filament_smooth_h = 1: the grid receives M F (lampreyib.ibsolver.NodeFilter on
+    the body's filament filter), and M F of the swimmer's internal forces still sums to zero
+    force and zero torque at every step (relative to Σ|F|), while it differs from F by a sizeable
+    fraction (the smoothing acts). Bad values are refused."""
+    cfg = small()
+    cfg.numerics.filament_smooth_h = 1.0
+    sw = Swimmer(cfg)
+    M = sw.ib.node_filter
+    assert M is not None
+    seen = []
+    orig = sw._forces
+
+    def spy(t, X, V):
+        F = orig(t, X, V)
+        seen.append((X.copy(), F.copy()))
+        return F
+
+    sw.ib.force_fn = spy
+    for _ in range(800):
+        sw.step()
+    assert max(sw.force) > 0
+    changed = 0.0
+    for X, F in seen:
+        G = M.forces(F, X)
+        scale = np.abs(F).sum()
+        assert np.all(np.abs(G.sum(axis=0)) <= 1e-12 * scale)
+        assert abs(np.sum(X[:, 0] * G[:, 1] - X[:, 1] * G[:, 0])) <= 1e-12 * scale * np.abs(X).max()
+        changed = max(changed, np.abs(G - F).sum() / scale)
+    assert changed > 0.1
+    cfg.numerics.filament_smooth_h = -1.0
+    with pytest.raises(LampreyError, match="filament_smooth_h"):
+        cfg.validate()
+        Swimmer(cfg)
+
+
 def test_spine_bending_enters_the_forces_and_the_time_step_check():
     """numerics.spine_bending_c = c adds SpineBending's force to the swimmer's (the difference of
     the forces with and without it, at one state, is that force, to 1e-10 of the largest total
