@@ -8,7 +8,8 @@ window (lampreyib.analysis.envelope), times ENVSCALE (AMP_L and H0
 are then unused); SHAPE=RUN prescribes that run's recorded midline shape instead, its tangent angle along the
 body frame by frame (linear in time between the stored frames, from t = 0), and its length (the spine's compression), with its orientation left to the
 tethers' rigid fit (AMP_L, LAMBDA_L and H0 unused); SHAPE_NODES=FILE (dev/swimming/extract_nodes.py) prescribes
-every node's recorded motion, sides and spine, frame by frame)
+every node's recorded motion, sides and spine, frame by frame; FILAMENT_SMOOTH=C smooths along each filament
+between the nodes and the delta function, as the swimmer's numerics.filament_smooth_h = C)
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
 arclength so the midline keeps its length; lateral nodes at +-w(s)/2 along the normal.
@@ -22,7 +23,7 @@ from scipy.fft import next_fast_len
 from lampreyib.fluid import Grid, FluidSolver
 from lampreyib.ibsolver import IBIntegrator, stiffness_dt_limit
 from lampreyib.structure import Structure
-from lampreyib.body import build_body, LENGTH as L
+from lampreyib.body import build_body, filament_filter, LENGTH as L
 
 a = sys.argv
 nx = int(a[1]); T = float(a[2]); Kt = float(a[3]) if len(a) > 3 else 1e5
@@ -121,7 +122,11 @@ P0 = shape(0.0)
 P0 += np.array([6 * L, 0.5 * g.Ly]) - P0.mean(0)
 st = Structure(P0.copy()); st.add_targets(np.arange(st.n_nodes), Kt, P0.copy())
 DTFRAC = float(os.environ.get("DTFRAC", "0.5"))   # dt as a fraction of the stiffness limit
-dtc, _ = stiffness_dt_limit(g, st, P0); dt = DTFRAC * dtc
+# FILAMENT_SMOOTH=C: the swimmer's numerics.filament_smooth_h = C (a Gaussian of C h along each filament between
+# the nodes and the delta function, lampreyib.ibsolver.NodeFilter); default 0, none
+FSMOOTH = float(os.environ.get("FILAMENT_SMOOTH", "0"))
+nfilter = filament_filter(b, FSMOOTH * h) if FSMOOTH > 0 else None
+dtc, _ = stiffness_dt_limit(g, st, P0, node_filter=nfilter); dt = DTFRAC * dtc
 ROT = int(a[7]) if len(a) > 7 else 1   # 1: orientation free (torque-free tethers); 0: fixed
 
 def ff(t, Xh, V):
@@ -136,7 +141,7 @@ def ff(t, Xh, V):
     return Kt * (P - Xh)
 
 last_ang = [0.0]   # the body's rotation from its start (rad), from the targets' rigid fit
-ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff, kind=kernel)
+ibi = IBIntegrator(FluidSolver(g, mu=mu, kappa=kappa), None, X=P0, force_fn=ff, kind=kernel, node_filter=nfilter)
 print(f"envelope (half, L) at s = 0, 0.25, 0.5, 0.75, 1: {np.round(np.interp([0, .25, .5, .75, 1], env_s, env_half), 4) if ENVELOPE else ('recorded shape of ' + SHAPE if SHAPE else ('recorded nodes of ' + SHAPE_NODES if SHAPE_NODES else 'linear'))}", flush=True)
 print(f"nx {nx} ny {ny} h {h:.4f} dt {dt:.3g} amp {amp} lam {lam} mu {mu} kappa {kappa:.4g} kernel {kernel}", flush=True)
 # FRAMES=OUT.npz: every node's position, velocity and tether force, at the first step at or after each
@@ -201,6 +206,7 @@ hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_
                   # (written only when not the default, so that the earlier records read the same)
                   **({"kernel": kernel} if kernel != "peskin4" else {}),
                   **({"dt_fraction": DTFRAC} if DTFRAC != 0.5 else {}),
+                  **({"filament_smooth_h": FSMOOTH} if FSMOOTH > 0 else {}),
                   **({"envelope_from": ENVELOPE, "envelope_scale": ENVSCALE, "envelope_s": env_s.tolist(),
                       "envelope_half_L": env_half.tolist()} if ENVELOPE else {}),
                   **({"shape_from": SHAPE, "shape_frames": int(shape_t.size),
