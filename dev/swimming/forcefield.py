@@ -3,6 +3,8 @@
 usage: python forcefield.py RUN FRAMES.npz [OUT.json]   (FRAMES_RECORD=JSON: the frames run's freewave.py
 record, copied into OUT's configuration; CROPS=NPZ CROP_T=t1,t2,...: the vorticity about each body at those
 instants)
+       python forcefield.py --enstrophy RUN [T0 T1] [--json OUT.json NAME]   (one run's enstrophy by
+region over T0–T1, whole and at the grid scale; --json adds it to the record OUT.json under NAME)
 
 RUN: a full muscle-driven run (its run.h5 stores every node at 50 frames a second and every muscle
 at 100 Hz). FRAMES.npz: freewave.py with SHAPE_NODES (that run's nodes, dev/swimming/extract_nodes.py)
@@ -387,11 +389,35 @@ def run_enstrophy(run_dir, t0, t1):
 
 if __name__ == "__main__":
     if len(sys.argv) >= 3 and sys.argv[1] == "--enstrophy":
-        # python forcefield.py --enstrophy RUN [T0 T1]: one run's enstrophy by region
+        # python forcefield.py --enstrophy RUN [T0 T1] [--json OUT.json NAME]: one run's enstrophy by
+        # region; --json adds it, under NAME, to the record OUT.json (with the run's configuration
+        # and provenance), keeping the entries already there
         a = sys.argv[2:]
-        e, eg, n = run_enstrophy(a[0], float(a[1]) if len(a) > 1 else 6.0, float(a[2]) if len(a) > 2 else 10.0)
+        rec = None
+        if "--json" in a:
+            k = a.index("--json")
+            rec, name = a[k + 1], a[k + 2]
+            a = a[:k] + a[k + 3:]
+        t_wall = time.time()
+        t0, t1 = float(a[1]) if len(a) > 1 else 6.0, float(a[2]) if len(a) > 2 else 10.0
+        e, eg, n = run_enstrophy(a[0], t0, t1)
         print(f"{a[0]}: {n} frames; enstrophy inside / within 3 h / elsewhere {e.round(0)}; "
               f"grid scale {eg.round(0)}")
+        if rec:
+            old = {}
+            if os.path.exists(rec):
+                with open(rec) as f:
+                    old = json.load(f)
+            run = Run(a[0])
+            old.setdefault("runs", {})[name] = {
+                "run": a[0], "window_s": [t0, t1], "n_frames": n, "enstrophy": e.tolist(), "grid_scale": eg.tolist(),
+                "run_config": run.config, "run_provenance": run.provenance,
+                "provenance": provenance({"run": a[0], "window_s": [t0, t1]}, time.time() - t_wall)}
+            old["regions"] = "inside the outline of the sides; within 3 h of a node outside it; the rest"
+            old["grid_scale"] = "the vorticity less its (1 2 1)/4 x (1 2 1)/4 binomial average"
+            old["units"] = "enstrophy: integral of omega^2 over the region, 1/s^2 * cm^2, mean over the frames"
+            write_json(rec, old)
+            print("wrote", rec)
         sys.exit(0)
     if len(sys.argv) < 3:
         sys.exit(__doc__)
