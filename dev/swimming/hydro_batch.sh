@@ -46,7 +46,9 @@ runenv wave_nx512_shapeVLWs "SHAPE=figures/data/spine137/VLWs" dev/swimming/free
 # figures/data/spine137c/VLWs_c0.003 compacts
 runenv wave_nx1024_nodesVLWs_c0.003 "SHAPE_NODES=figures/data/hydro/nodes_VLWs_c0.003.npz" dev/swimming/freewave.py 1024 10 1e5 0.12 0.8 0.01 1
 runenv wave_nx1024_shapeVLWs_c0.003 "SHAPE=figures/data/spine137c/VLWs_c0.003" dev/swimming/freewave.py 1024 10 1e5 0.12 0.8 0.01 1
-# the same clean wave with the filament smoothing of the swimmer's numerics.filament_smooth_h (0.5 h and 1 h)
+# the towed body and the clean wave with the filament smoothing of the swimmer's numerics.filament_smooth_h
+runenv tow_nx512_fs0.5 "FILAMENT_SMOOTH=0.5" dev/swimming/tow.py 512 6.283 6
+# the clean wave with the filament smoothing of the swimmer's numerics.filament_smooth_h (0.5 h and 1 h)
 runenv wave_nx512_fs0.5 "FILAMENT_SMOOTH=0.5" dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1
 runenv wave_nx512_fs1 "FILAMENT_SMOOTH=1" dev/swimming/freewave.py 512 8 1e5 0.12 0.8 0.01 1
 runenv wave_nx1024_fs0.5 "FILAMENT_SMOOTH=0.5" dev/swimming/freewave.py 1024 8 1e5 0.12 0.8 0.01 1
