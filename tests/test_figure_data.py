@@ -200,6 +200,11 @@ SIDE_STUDIES = {
     # the spacing study's 10-s L/68 runs with centred advection
     "kappa": {("numerics", "lateral_spacing_c"), ("numerics", "link_damping_s"), ("numerics", "muscle_rate_filter_s"),
               ("t_end",), ("fluid", "fft"), ("fluid", "kappa")},
+    # the paper profile with the filament smoothing (figures/_filament.py), and VLWσ with other
+    # smoothings, shorter, and on L/137 (its grid and time step)
+    "filament": {("numerics", "spine_bending_c"), ("numerics", "filament_smooth_h")},
+    "filament_sigma": {("numerics", "spine_bending_c"), ("numerics", "filament_smooth_h"), ("t_end",), ("fluid", "nx"),
+                       ("numerics", "dt")},
 }
 
 
