@@ -54,8 +54,9 @@ def analyze(root=ROOT):
 
 def smoothing_of(run_dir):
     """The run's numerics.filament_smooth_h (0 where its configuration has none)."""
-    with open(os.path.join(run_dir, "config.json")) as f:
-        return float(json.load(f)["numerics"].get("filament_smooth_h", 0.0))
+    from lampreyib.store import Run
+
+    return float(Run(run_dir).config["numerics"].get("filament_smooth_h", 0.0))
 
 
 def second_speeds(run_dir):
@@ -77,8 +78,9 @@ def variants():
         d = os.path.join(ROOT, "VLWs") if name is None else os.path.join(SIGMA_ROOT, name)
         if not os.path.exists(os.path.join(d, "run.h5")):
             continue
-        with open(os.path.join(d, "config.json")) as f:
-            nx = int(json.load(f)["fluid"]["nx"])
+        from lampreyib.store import Run
+
+        nx = int(Run(d).config["fluid"]["nx"])
         out.append((label, d, smoothing_of(d), nx, second_speeds(d)))
     return out
 

@@ -879,7 +879,7 @@ class SpineBending:
         return kron(full, identity(2), format="csr")
 
 
-def filament_filter(body, sigma):
+def filament_filter(body, sigma, ends="taper"):
     """The sparse (N × N) matrix W of a Gaussian smoothing along each of the body's three
     filaments (spine, left side, right side), for ``IBIntegrator(node_filter=W)``; ``sigma``:
     the standard deviation in cm of arclength (the swimmer's ``numerics.filament_smooth_h``
@@ -894,7 +894,9 @@ def filament_filter(body, sigma):
     j's velocity is a symmetric mean of its neighbours' and a velocity varying linearly along
     the filament is kept; near an end the smoothing narrows, to none at the end node itself.
     (Rows near an end do not sum to one: a force uniform along the filament reaches the grid
-    less uniformly there.) W alone would change the torque on the
+    less uniformly there.) ``ends="cut"`` keeps σ_j = σ up to the ends instead (a column near
+    an end is then the Gaussian cut there and normalised again, one-sided: the first version of
+    this filter, kept for the comparison in ``dev/swimming/filament_ends.py``). W alone would change the torque on the
     fluid, to Σ (Wᵀ X)_j × F_j, by Σ (Wᵀ X − X)_j × F_j (of the order of σ² times the
     curvature); :class:`lampreyib.ibsolver.NodeFilter` adds the rank-one term that keeps it,
     and the swimmer uses that."""
@@ -903,6 +905,8 @@ def filament_filter(body, sigma):
     sigma = float(sigma)
     if not (sigma >= 0 and np.isfinite(sigma)):
         raise LampreyError(f"the filament smoothing must be ≥ 0 and finite, got {sigma!r}")
+    if ends not in ("taper", "cut"):
+        raise LampreyError(f"filament_filter: ends must be 'taper' or 'cut', got {ends!r}")
     n = body.structure.n_nodes
     if sigma == 0.0:
         return None
@@ -911,7 +915,8 @@ def filament_filter(body, sigma):
         idx = np.asarray(idx)
         X = body.structure.X[idx]
         s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(X, axis=0), axis=1))]
-        sig_j = np.minimum(sigma, 0.25 * np.minimum(s, s[-1] - s))   # narrower towards the ends
+        sig_j = (np.minimum(sigma, 0.25 * np.minimum(s, s[-1] - s)) if ends == "taper"   # narrower towards the ends
+                 else np.full(s.size, sigma))
         d = s[:, None] - s[None, :]
         with np.errstate(divide="ignore", invalid="ignore"):
             g = np.exp(-0.5 * (d / sig_j[None, :]) ** 2)

@@ -83,22 +83,27 @@ class NodeFilter:
     * a uniform flow and a rigid rotation of the fluid move every node with them exactly
       (Mᵀ J u = J u for both, since J reproduces them).
 
-    W's rows need not sum to one (near a filament's end they do not)."""
+    W's rows need not sum to one (near a filament's end they do not).
 
-    def __init__(self, W):
+    ``keep_torque=False`` leaves the rank-one term out (M = W): the fluid then receives the torque
+    Σ (Wᵀ X) × F instead of the nodes' own (for the comparison in dev/swimming/filament_ends.py;
+    a free swimmer needs the default)."""
+
+    def __init__(self, W, keep_torque=True):
         self.W = W.tocsr()
         self.WT = W.T.tocsr()
         cols = np.asarray(self.W.sum(axis=0)).ravel()
         if cols.size and np.abs(cols - 1.0).max() > 1e-10:
             raise LampreyError(f"a node filter's columns must sum to one (the net force is kept); they are off "
                                f"by up to {np.abs(cols - 1.0).max():.3g}")
+        self.keep_torque = bool(keep_torque)
         self._key = None
 
     def _terms(self, X):
         if self._key is None or self._key[0] is not X or not np.array_equal(self._key[1], X):
             r = X - X.mean(axis=0)
             p = _perp(r)
-            e = _perp(self.WT @ X - X)
+            e = _perp(self.WT @ X - X) if self.keep_torque else np.zeros_like(X)
             self._key = (X, X.copy(), p, e, float(np.sum(r * r)))
         return self._key[2:]
 
