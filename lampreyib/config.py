@@ -91,7 +91,9 @@ class NumericsConfig:
     #: same smoothing of the interpolated velocity, so the power into the fluid is unchanged in
     #: form and the net force exactly. The spine has 4.7 (L/137) to 9.4 (L/68) nodes a cell:
     #: node-to-node force differences that the grid cannot resolve otherwise leak into flow at
-    #: the grid's scale. Left out of the written configuration at 0.
+    #: the grid's scale. At 0.5 on L/68 that flow falls about fivefold, but the swimmer does not
+    #: swim faster (the book's Results, "The nodes' forces smoothed along the body"). Left out of
+    #: the written configuration at 0.
     filament_smooth_h: float = field(default=0.0, metadata={"omit_default": True})
 
 

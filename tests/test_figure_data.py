@@ -590,3 +590,56 @@ def test_forcefield_record_is_its_vorticity():
     for name, s in res["mean_over_frames"].items():
         if s["rms_node_force"] > 0 and name in ("total", "tethered", "tethered, one step"):
             assert s["max_abs_net_force"] < 1e-6 * s["rms_node_force"] * 1283, (name, s)
+
+
+def test_filament_records_keep_the_torque_where_they_say():
+    """The filament-smoothing records of the Results chapter (figures/_filament.py):
+    - dev/swimming/filament_ends.py's variants: each 0.5-s speed is its own centre-of-mass series'
+      (to 1e-12); the two variants that keep the torque gave the fluid no torque beyond the nodes'
+      (rms below 1e-9 of the leaking variants'), the two that do not gave it some; the first
+      version's variant (one-sided ends, torque leaked) starts like the stored 6-s run of the
+      first version (62f0b69), and the exact one like the stored 10-s run with the filter on
+      main, over the first second (to 1e-3 L/s: the same arithmetic, other FFT plans);
+    - the stored runs with the smoothing carry it in their configuration, and the first
+      version's runs name its commit."""
+    import json
+
+    from lampreyib.store import Run
+
+    import _filament
+
+    if not os.path.exists(_filament.ENDS):
+        pytest.skip(f"no {_filament.ENDS}")
+    rec = json.load(open(_filament.ENDS))["variants"]
+    L = 4 * math.pi
+    gap = {}
+    for v, r in rec.items():
+        t, com = np.asarray(r["t"]), np.asarray(r["com"])
+        for a, u in zip(r["U_Ls_t0"], r["U_Ls"]):
+            p0 = np.array([np.interp(a, t, com[:, j]) for j in range(2)])
+            p1 = np.array([np.interp(a + 0.5, t, com[:, j]) for j in range(2)])
+            assert math.isclose(u, np.hypot(*(p1 - p0)) / 0.5 / L, rel_tol=1e-12), v
+        assert r["config"]["numerics"]["filament_smooth_h"] > 0 and r["provenance"]["git_commit"], v
+        gap[v] = r["torque_gap_rms"]
+    kept = [gap[v] for v in ("exact", "cut") if v in gap]
+    leaked = [gap[v] for v in ("leak", "cut_leak") if v in gap]
+    if kept and leaked:
+        assert max(kept) < 1e-9 * min(leaked), gap
+    assert all(g > 0 for g in leaked), gap
+
+    def first_second(run_dir):
+        r = Run(run_dir)
+        e = r["energy"]
+        t, com = np.asarray(e["t"]), np.asarray(e["com"])
+        return [np.hypot(*(np.array([np.interp(a + 0.5, t, com[:, j]) for j in range(2)])
+                           - np.array([np.interp(a, t, com[:, j]) for j in range(2)]))) / 0.5 / L for a in (0.0, 0.5)]
+
+    for v, d in (("cut_leak", os.path.join(_filament.SIGMA_ROOT, "VLWs_nx512_fs0.5_62f0b69")),
+                 ("exact", os.path.join(_filament.ROOT, "VLWs"))):
+        if v in rec and os.path.exists(os.path.join(d, "run.h5")):
+            assert np.allclose(rec[v]["U_Ls"][:2], first_second(d), atol=1e-3), (v, rec[v]["U_Ls"][:2], first_second(d))
+    for d in _filament.runs().values():
+        assert Run(d).config["numerics"]["filament_smooth_h"] == 0.5, d
+    for name in os.listdir(_filament.SIGMA_ROOT) if os.path.isdir(_filament.SIGMA_ROOT) else []:
+        if name.endswith("_62f0b69"):
+            assert Run(os.path.join(_filament.SIGMA_ROOT, name)).provenance["git_commit"].startswith("62f0b69"), name
