@@ -22,6 +22,22 @@ def small(code="VLWσ", t_end=0.2):
     return cfg
 
 
+def stepped_forces(sw, steps):
+    """Step the swimmer, recording (X^{n+1/2}, internal force) at every step."""
+    seen = []
+    orig = sw._forces
+
+    def spy(t, X, V):
+        F = orig(t, X, V)
+        seen.append((X.copy(), F.copy()))
+        return F
+
+    sw.ib.force_fn = spy
+    for _ in range(steps):
+        sw.step()
+    return seen
+
+
 @pytest.mark.parametrize("spacing_c, beta, bend", [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (1.0, 2e-5, 0.0),
                                                    (1.0, 2e-5, 0.01)])
 def test_internal_forces_sum_to_zero_force_and_torque(spacing_c, beta, bend):
@@ -35,17 +51,7 @@ def test_internal_forces_sum_to_zero_force_and_torque(spacing_c, beta, bend):
     sw = Swimmer(cfg)
     assert (sw.spacing is not None) == (spacing_c > 0)
     assert (sw.bending is not None) == (bend > 0)
-    seen = []
-    orig = sw._forces
-
-    def spy(t, X, V):
-        F = orig(t, X, V)
-        seen.append((X.copy(), F.copy()))
-        return F
-
-    sw.ib.force_fn = spy
-    for _ in range(800):     # 0.2 s: the wave reaches the first active muscles at 0.13 s
-        sw.step()
+    seen = stepped_forces(sw, 800)   # 0.2 s: the wave reaches the first active muscles at 0.13 s
     assert max(sw.force) > 0  # the muscles are pulling
     for X, F in seen:
         scale = np.abs(F).sum()
@@ -65,17 +71,7 @@ def test_filament_smoothing_leaves_the_fluid_zero_net_force_and_torque():
     sw = Swimmer(cfg)
     M = sw.ib.node_filter
     assert M is not None
-    seen = []
-    orig = sw._forces
-
-    def spy(t, X, V):
-        F = orig(t, X, V)
-        seen.append((X.copy(), F.copy()))
-        return F
-
-    sw.ib.force_fn = spy
-    for _ in range(800):
-        sw.step()
+    seen = stepped_forces(sw, 800)
     assert max(sw.force) > 0
     changed = 0.0
     for X, F in seen:
