@@ -896,10 +896,12 @@ def filament_filter(body, sigma, ends="taper"):
     (Rows near an end do not sum to one: a force uniform along the filament reaches the grid
     less uniformly there.) ``ends="cut"`` keeps σ_j = σ up to the ends instead (a column near
     an end is then the Gaussian cut there and normalised again, one-sided: the first version of
-    this filter, kept for the comparison in ``dev/swimming/filament_ends.py``). W alone would change the torque on the
-    fluid, to Σ (Wᵀ X)_j × F_j, by Σ (Wᵀ X − X)_j × F_j (of the order of σ² times the
-    curvature); :class:`lampreyib.ibsolver.NodeFilter` adds the rank-one term that keeps it,
-    and the swimmer uses that."""
+    this filter, kept for the comparison in ``dev/swimming/filament_ends.py``).
+
+    W alone would change the torque on the fluid, to Σ (Wᵀ X)_j × F_j, by Σ (Wᵀ X − X)_j × F_j
+    (of the order of σ² times the curvature, and at cut ends of the end forces times about
+    0.8 σ); :class:`lampreyib.ibsolver.NodeFilter` adds the rank-one term that keeps it, and
+    the swimmer uses that."""
     from scipy.sparse import coo_matrix
 
     sigma = float(sigma)
