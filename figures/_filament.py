@@ -64,27 +64,19 @@ def analyze(root=ROOT):
     return {c: _an(d) for c, d in runs(root).items()}
 
 
-def smoothing_of(run_dir):
-    """The run's numerics.filament_smooth_h (0 where its configuration has none)."""
-    from lampreyib.store import Run
+def second_speeds(run):
+    """(U over each whole second in L/s, largest turn in degrees) of a stored swimmer run (a
+    lampreyib.store.Run): lampreyib.reproduction.interval_speeds and largest_turn."""
+    from lampreyib.reproduction import interval_speeds, largest_turn
 
-    return float(Run(run_dir).config["numerics"].get("filament_smooth_h", 0.0))
-
-
-def second_speeds(run_dir):
-    """(U over each whole second in L/s, largest turn in degrees) of a stored swimmer run
-    (figures/_hydro.swimmer_speeds, lampreyib.reproduction.largest_turn)."""
-    import _hydro
-    from lampreyib.reproduction import largest_turn
-    from lampreyib.store import Run
-
-    sp = _hydro.swimmer_speeds(run_dir)
-    return np.array([sp[k] for k in sorted(sp)]), largest_turn(Run(run_dir))
+    _, v = interval_speeds(run, every=1.0)
+    return v / run.metadata["length"], largest_turn(run)
 
 
 def variants():
     """[(key, label, run folder, σ/h, grid nx, (U per second, largest turn))] of :data:`VARIANTS`
-    that are stored; key: the run's name in the enstrophy record (:func:`enstrophy`)."""
+    that are stored (each run read once); key: the run's name in the enstrophy record
+    (:func:`enstrophy`)."""
     from lampreyib.store import Run
 
     out = []
@@ -92,8 +84,9 @@ def variants():
         d = os.path.join(ROOT, "VLWs") if name is None else os.path.join(SIGMA_ROOT, name)
         if not os.path.exists(os.path.join(d, "run.h5")):
             continue
-        nx = int(Run(d).config["fluid"]["nx"])
-        out.append((name or "VLWs_nx512_fs0.5", label, d, smoothing_of(d), nx, second_speeds(d)))
+        r = Run(d)
+        out.append((name or "VLWs_nx512_fs0.5", label, d, float(r.config["numerics"].get("filament_smooth_h", 0.0)),
+                    int(r.config["fluid"]["nx"]), second_speeds(r)))
     return out
 
 
