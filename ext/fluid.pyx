@@ -11,6 +11,10 @@ explicit_rhs   advection (conservative flux form, upwind-biased kappa scheme), e
                force, in one pass over the grid; returns max|u|, max|v| and a finite flag.
 spectral_solve the Helmholtz (CN) solve and the exact discrete (MAC) projection in Fourier
                space, in place on the rfft2 coefficients.
+curl_rhs, velocity_from_psi
+               the two grid passes of the streamfunction form of that solve (the step's):
+               the curl of the right-hand side at the corners, and the new velocity from
+               the solved streamfunction.
 """
 
 cdef extern from "fluid_c.h":
@@ -25,6 +29,10 @@ cdef extern from "fluid_c.h":
                                 double hnu, double *S, double *Q) nogil
     void fluid_spectral_solve_cached(int ny, int nk, double *uh, double *vh, const double *ax,
                                      const double *ay, const double *S, const double *Q) nogil
+    void fluid_curl_rhs(int ny, int nx, const double *ru, const double *rv, double *w, double *sums) nogil
+    void fluid_spectral_scale(int ny, int nk, double *wh, const double *P) nogil
+    void fluid_velocity_from_psi(int ny, int nx, const double *psi, double *u, double *v, double um,
+                                 double vm) nogil
 
 
 def rowbuf_size(Py_ssize_t nx):
@@ -99,3 +107,38 @@ def spectral_solve_cached(double complex[:, ::1] uh, double complex[:, ::1] vh,
     with nogil:
         fluid_spectral_solve_cached(ny, nk, <double *> &uh[0, 0], <double *> &vh[0, 0], <const double *> &ax[0],
                                     <const double *> &ay[0], &S[0, 0], &Q[0, 0])
+
+
+def curl_rhs(double[:, ::1] ru, double[:, ::1] rv, double[:, ::1] w):
+    """w[j, i] = (rv[j, i] - rv[j, i-1]) - (ru[j, i] - ru[j-1, i]) (periodic; h times the MAC
+    curl at the corner (i h, j h)); returns (sum of ru, sum of rv)."""
+    cdef int ny = ru.shape[0], nx = ru.shape[1]
+    cdef double sums[2]
+    if rv.shape[0] != ny or rv.shape[1] != nx or w.shape[0] != ny or w.shape[1] != nx:
+        raise ValueError("curl_rhs: shapes disagree")
+    if ny < 2 or nx < 2:
+        raise ValueError("curl_rhs: grid too small")
+    with nogil:
+        fluid_curl_rhs(ny, nx, &ru[0, 0], &rv[0, 0], &w[0, 0], sums)
+    return sums[0], sums[1]
+
+
+def velocity_from_psi(double[:, ::1] psi, double[:, ::1] u, double[:, ::1] v, double um, double vm):
+    """u[j, i] = psi[j+1, i] - psi[j, i] + um, v[j, i] = psi[j, i] - psi[j, i+1] + vm (periodic;
+    psi is the streamfunction divided by h)."""
+    cdef int ny = psi.shape[0], nx = psi.shape[1]
+    if u.shape[0] != ny or u.shape[1] != nx or v.shape[0] != ny or v.shape[1] != nx:
+        raise ValueError("velocity_from_psi: shapes disagree")
+    if ny < 2 or nx < 2:
+        raise ValueError("velocity_from_psi: grid too small")
+    with nogil:
+        fluid_velocity_from_psi(ny, nx, &psi[0, 0], &u[0, 0], &v[0, 0], um, vm)
+
+
+def spectral_scale(double complex[:, ::1] wh, double[:, ::1] P):
+    """wh *= P in place (complex coefficients by real factors of the same shape)."""
+    cdef int ny = wh.shape[0], nk = wh.shape[1]
+    if P.shape[0] != ny or P.shape[1] != nk:
+        raise ValueError("spectral_scale: shapes disagree")
+    with nogil:
+        fluid_spectral_scale(ny, nk, <double *> &wh[0, 0], &P[0, 0])

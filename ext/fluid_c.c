@@ -646,3 +646,122 @@ void fluid_spectral_solve_cached(int ny, int nk, double *restrict uh, double *re
         spectral_cached_default(SP_CALL);
     free(tab);
 }
+
+/* The streamfunction form of the solve (FluidSolver.end_step). On the periodic MAC grid the
+ * discretely divergence-free fields are the discrete curl of a corner streamfunction plus a
+ * uniform flow, and the projection commutes with the Crank-Nicolson Helmholtz factor, so
+ *   u' = D_y psi + mean(r_u)/(1/dt),  v' = -D_x psi + mean(r_v)/(1/dt),
+ *   psi^ = S curl(r)^ / l          (l the symbol of minus the 5-point Laplacian)
+ * is the same new velocity as the solve-and-project of the two components (to round-off), with
+ * one forward and one inverse FFT instead of two of each.
+ *
+ * fluid_curl_rhs: w[j, i] = (rv[j, i] - rv[j, i-1]) - (ru[j, i] - ru[j-1, i]) (h times the
+ * discrete curl at the corner (i h, j h)), and the sums of ru and rv (four partial sums per
+ * row, added in a fixed order: the same on every run). */
+static inline __attribute__((always_inline)) void curl_rhs_body(int ny, int nx, const double *restrict ru,
+                                                                 const double *restrict rv, double *restrict w,
+                                                                 double *restrict sums)
+{
+    double su = 0.0, sv = 0.0;
+    const int n4 = nx & ~3;
+    for (int j = 0; j < ny; j++) {
+        const double *restrict ur = ru + (size_t)j * nx;
+        const double *restrict um = ru + (size_t)(j == 0 ? ny - 1 : j - 1) * nx;
+        const double *restrict vr = rv + (size_t)j * nx;
+        double *restrict wr = w + (size_t)j * nx;
+        wr[0] = (vr[0] - vr[nx - 1]) - (ur[0] - um[0]);
+        for (int i = 1; i < nx; i++)
+            wr[i] = (vr[i] - vr[i - 1]) - (ur[i] - um[i]);
+        double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0, b0 = 0.0, b1 = 0.0, b2 = 0.0, b3 = 0.0;
+        for (int i = 0; i < n4; i += 4) {
+            a0 += ur[i], a1 += ur[i + 1], a2 += ur[i + 2], a3 += ur[i + 3];
+            b0 += vr[i], b1 += vr[i + 1], b2 += vr[i + 2], b3 += vr[i + 3];
+        }
+        for (int i = n4; i < nx; i++)
+            a0 += ur[i], b0 += vr[i];
+        su += (a0 + a1) + (a2 + a3);
+        sv += (b0 + b1) + (b2 + b3);
+    }
+    sums[0] = su;
+    sums[1] = sv;
+}
+
+/* fluid_velocity_from_psi: u[j, i] = (psi[j+1, i] - psi[j, i]) + um,
+ * v[j, i] = (psi[j, i] - psi[j, i+1]) + vm (psi already scaled by 1/h). */
+static inline __attribute__((always_inline)) void velocity_from_psi_body(int ny, int nx, const double *restrict psi,
+                                                                          double *restrict u, double *restrict v,
+                                                                          double um, double vm)
+{
+    for (int j = 0; j < ny; j++) {
+        const double *restrict p = psi + (size_t)j * nx;
+        const double *restrict pn = psi + (size_t)(j == ny - 1 ? 0 : j + 1) * nx;
+        double *restrict ur = u + (size_t)j * nx, *restrict vr = v + (size_t)j * nx;
+        for (int i = 0; i < nx; i++)
+            ur[i] = (pn[i] - p[i]) + um;
+        for (int i = 0; i < nx - 1; i++)
+            vr[i] = (p[i] - p[i + 1]) + vm;
+        vr[nx - 1] = (p[nx - 1] - p[0]) + vm;
+    }
+}
+
+#define CURL_ARGS int ny, int nx, const double *restrict ru, const double *restrict rv, double *restrict w, \
+    double *restrict sums
+#define CURL_CALL ny, nx, ru, rv, w, sums
+#define PSI_ARGS int ny, int nx, const double *restrict psi, double *restrict u, double *restrict v, double um, \
+    double vm
+#define PSI_CALL ny, nx, psi, u, v, um, vm
+
+__attribute__((noinline)) static void curl_rhs_default(CURL_ARGS) { curl_rhs_body(CURL_CALL); }
+__attribute__((noinline)) static void velocity_from_psi_default(PSI_ARGS) { velocity_from_psi_body(PSI_CALL); }
+#if DISPATCH_AVX2
+__attribute__((AVX2_TARGET, noinline)) static void curl_rhs_avx2(CURL_ARGS) { curl_rhs_body(CURL_CALL); }
+__attribute__((AVX512_TARGET, noinline)) static void curl_rhs_avx512(CURL_ARGS) { curl_rhs_body(CURL_CALL); }
+__attribute__((AVX2_TARGET, noinline)) static void velocity_from_psi_avx2(PSI_ARGS)
+{
+    velocity_from_psi_body(PSI_CALL);
+}
+__attribute__((AVX512_TARGET, noinline)) static void velocity_from_psi_avx512(PSI_ARGS)
+{
+    velocity_from_psi_body(PSI_CALL);
+}
+#endif
+
+void fluid_curl_rhs(CURL_ARGS)
+{
+#if DISPATCH_AVX2
+    if (have_avx512()) {
+        curl_rhs_avx512(CURL_CALL);
+        return;
+    }
+    if (have_avx2_fma()) {
+        curl_rhs_avx2(CURL_CALL);
+        return;
+    }
+#endif
+    curl_rhs_default(CURL_CALL);
+}
+
+void fluid_velocity_from_psi(PSI_ARGS)
+{
+#if DISPATCH_AVX2
+    if (have_avx512()) {
+        velocity_from_psi_avx512(PSI_CALL);
+        return;
+    }
+    if (have_avx2_fma()) {
+        velocity_from_psi_avx2(PSI_CALL);
+        return;
+    }
+#endif
+    velocity_from_psi_default(PSI_CALL);
+}
+
+/* fluid_spectral_scale: wh[j, k] *= P[j, k] (complex by real, interleaved (re, im)). */
+void fluid_spectral_scale(int ny, int nk, double *restrict wh, const double *restrict P)
+{
+    const size_t n = (size_t)ny * nk;
+    for (size_t m = 0; m < n; m++) {
+        wh[2 * m] *= P[m];
+        wh[2 * m + 1] *= P[m];
+    }
+}

@@ -11,5 +11,8 @@ void fluid_spectral_factors(int ny, int nk, const double *ax, const double *ay, 
                             double hnu, double *S, double *Q);
 void fluid_spectral_solve_cached(int ny, int nk, double *uh, double *vh, const double *ax,
                                  const double *ay, const double *S, const double *Q);
+void fluid_curl_rhs(int ny, int nx, const double *ru, const double *rv, double *w, double *sums);
+void fluid_velocity_from_psi(int ny, int nx, const double *psi, double *u, double *v, double um, double vm);
+void fluid_spectral_scale(int ny, int nk, double *wh, const double *P);
 size_t fluid_rowbuf_size(int nx);
 #endif

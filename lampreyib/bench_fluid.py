@@ -9,16 +9,17 @@ Reported:
 nx, ny, points, links    sizes
 fft                      the FFT library of the step (the default: 'fftw' where pyFFTW is installed)
 step_ms                  one full coupled step (IBIntegrator.step, compiled kernels)
-fft_floor_ms             the FFTs that step performs (two forward, two inverse transforms, with the
-                         step's own FFT backend, one thread), timed alone in the same process on the
-                         step's own right-hand-side arrays
+fft_floor_ms             the FFTs that step performs (one forward and one inverse transform: the
+                         solve is in streamfunction form, see lampreyib.fluid; with the step's own
+                         FFT backend, one thread), timed alone in the same process on the step's
+                         own scratch array
 ratio                    step_ms / fft_floor_ms
 step_min_ms, fft_floor_min_ms, ratio_min
                          the same from the fastest round of each
 by_fft                   {backend: {step_ms, fft_floor_ms, ratio, ...}} for every FFT backend
                          installed (fftw, scipy), measured in the same interleaved rounds
 
-Timing: rounds of 20 steps alternate with rounds of 20 FFT sets (the four transforms), and the
+Timing: rounds of 20 steps alternate with rounds of 20 FFT sets (the step's two transforms), and the
 backends alternate too, so that all see the same state of the machine; step_ms and
 fft_floor_ms are the medians over the rounds of the mean time per step (per FFT set) in a
 round, the *_min_ms the fastest round.
@@ -92,8 +93,8 @@ def time_steps(it, dt, n=60, warm=5):
 
 
 def time_step_and_floor(it, dt, rounds=15, per_round=20, warm=5):
-    """Interleaved rounds of `per_round` steps and of `per_round` FFT sets (the step's four
-    transforms, with its own backend, on its own right-hand-side arrays). `it`: an integrator,
+    """Interleaved rounds of `per_round` steps and of `per_round` FFT sets (the step's two
+    transforms, with its own backend, on its own scratch array). `it`: an integrator,
     or a list of them (their rounds alternate). Returns the per-round mean times (ms) as two
     arrays (steps, FFT sets), or a list of such pairs for a list."""
     its = it if isinstance(it, (list, tuple)) else [it]
@@ -109,7 +110,7 @@ def time_step_and_floor(it, dt, rounds=15, per_round=20, warm=5):
             for _ in range(per_round):
                 x.step(dt)
             steps[k].append((time.perf_counter() - t0) / per_round)
-            ffts[k].append(fft_floor(x.grid, arrays=(fl._ru, fl._rv), rounds=1, per_round=per_round,
+            ffts[k].append(fft_floor(x.grid, array=fl._w, rounds=1, per_round=per_round,
                                      fft=fl.fft) * 1e-3)
     out = [(np.array(a) * 1e3, np.array(b) * 1e3) for a, b in zip(steps, ffts)]
     return out if isinstance(it, (list, tuple)) else out[0]

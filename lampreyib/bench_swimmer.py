@@ -5,8 +5,8 @@ other FFT backend installed, runs ``warmup`` steps of each, then times ``steps``
 once plainly, in rounds of 50 steps that alternate between the backends (wall time per step,
 the median over rounds; per simulated second; the projected wall time of the profile's run),
 and once, with the profile's backend, with timers around the parts of the step
-(the advection pass with the explicit right-hand side, the FFTs, the spectral solve and
-projection, interpolation, spreading, link forces, the muscle kernel, the muscles' inputs, the
+(the advection pass with the explicit right-hand side, the FFTs, the streamfunction
+solve's two grid passes and spectral factor, interpolation, spreading, link forces, the muscle kernel, the muscles' inputs, the
 rest of the muscle coupling, and the remaining glue). The timers cost a few microseconds a
 step; the parts are reported in ms per step and as fractions of the instrumented step.
 """
@@ -79,11 +79,12 @@ def run(profile_name="paper", code="VLWσ", steps=400, warmup=50):
 
     fl = sw.ib.fluid
     fft_part = f"FFTs ({fl.fft.name})"
-    patch(fl.fft, "forward", fft_part)
-    patch(fl.fft, "inverse", fft_part)
+    patch(fl.fft, "forward1", fft_part)
+    patch(fl.fft, "inverse1", fft_part)
     kern = types.SimpleNamespace(**{k: getattr(fluid._fluid, k) for k in dir(fluid._fluid) if not k.startswith("__")})
     kern.explicit_rhs = T.wrap("advection + explicit rhs", fluid._fluid.explicit_rhs)
-    kern.spectral_solve_cached = T.wrap("spectral solve + projection", fluid._fluid.spectral_solve_cached)
+    for k in ("curl_rhs", "spectral_scale", "velocity_from_psi"):
+        setattr(kern, k, T.wrap("streamfunction solve (curl, spectral factor, velocity)", getattr(fluid._fluid, k)))
     saved.append((fluid, "_fluid", fluid._fluid))
     fluid._fluid = kern
     # the integrator calls the compiled kernels directly (lampreyib._ib)
@@ -110,7 +111,7 @@ def run(profile_name="paper", code="VLWσ", steps=400, warmup=50):
             setattr(obj, attr, orig)
         if "force_fn" in sw.ib.__dict__ and sw.ib.force_fn is not sw._forces:
             sw.ib.force_fn = sw._forces
-        for a in ("forward", "inverse"):
+        for a in ("forward1", "inverse1"):
             fl.fft.__dict__.pop(a, None)
     t = {k: v / steps for k, v in T.t.items()}
     mc = t.pop("_muscle coupling total")

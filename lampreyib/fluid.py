@@ -24,8 +24,16 @@ Discretisation
   solve and the projection are done together in Fourier space with the symbols of the MAC
   operators, so the new velocity is discretely divergence-free (D u = 0 with the MAC
   divergence) to round-off. Second order in space and time.
-* Cost: one forward and one inverse real 2-D FFT per velocity component per step, with FFTW
-  (pyFFTW, one thread) or scipy.fft (one worker); see :class:`FFTWTransforms`.
+* The solve in streamfunction form. On the periodic MAC grid every discretely
+  divergence-free field is the discrete curl of a streamfunction ψ at the cell corners plus a
+  uniform flow, and the Helmholtz factor commutes with the projection. So the compiled step
+  takes the curl of the right-hand side r at the corners, solves
+  ψ̂ = S(k) (curl r)^ / l(k) (S the Crank–Nicolson factor, l the symbol of −Δ), and sets
+  u = D_y ψ + dt⟨r_u⟩, v = −D_x ψ + dt⟨r_v⟩. That is the same new velocity as the solve and
+  projection of both components (the NumPy reference, :func:`spectral_solve_numpy`), to
+  round-off (tested), with half the FFTs.
+* Cost: one forward and one inverse real 2-D FFT per step (the reference: two of each), with
+  FFTW (pyFFTW, one thread) or scipy.fft (one worker); see :class:`FFTWTransforms`.
 
 The hot loops are Cython (``lampreyib._fluid``); :func:`explicit_rhs_numpy` and
 :func:`spectral_solve_numpy` are the NumPy reference of the same step
@@ -250,7 +258,10 @@ def fringe_force(grid, rho, x0, x1, sigma, U=1.0, V=0.0, ramp=None):
 #: offsets, and the pass's flux rows at theirs (ext/fluid_c.c, ROW_OFFSET_*), no array the pass
 #: reads runs less than 576 bytes (mod 4096) ahead of one it writes: the layout
 #: ``dev/fluid/page_offsets.py`` found by a search, and times.
-PAGE_OFFSETS = {"u": 0, "v": 1728, "nu_old": 896, "nv_old": 2368, "ru": 2624, "rv": 64}
+PAGE_OFFSETS = {"u": 0, "v": 1728, "nu_old": 896, "nv_old": 2368, "ru": 2624, "rv": 64,
+                # the streamfunction pass's scratch (the curl of r, then ψ): at least 576 bytes
+                # from every array the two passes around it read and write, by the same rule
+                "w": 3456}
 
 
 def placed_empty(shape, offset):
@@ -266,7 +277,7 @@ def placed_empty(shape, offset):
 
 class ReusePool:
     """Output arrays of one shape and page offset for a step that makes a new array each time
-    (the inverse FFT's u and v): :meth:`take` hands back an array that this pool made earlier if
+    (the step's new u and v): :meth:`take` hands back an array that this pool made earlier if
     nothing outside the pool still refers to it or to its memory, else a new one. A caller that
     keeps the solver's old u (a recorder, a user's script, the integrator's u^n within a step)
     keeps it intact; with nobody keeping them, the step writes into the arrays of two steps
@@ -305,7 +316,7 @@ def placed(shape, offset, fill=None):
 
 
 # ----------------------------------------------------------------------------------------
-# FFT backends: the four transforms of a step
+# FFT backends: the transforms of a step
 # ----------------------------------------------------------------------------------------
 
 try:  # optional: FFTW through pyFFTW (environment.txt installs it)
@@ -345,6 +356,14 @@ class SciPyFFT:
     def inverse(self, uh, vh):
         """Inverse transforms of uh, vh (consumed) as new arrays."""
         return _irfft2(uh, self.nx), _irfft2(vh, self.nx)
+
+    def forward1(self, r):
+        """Transform of one array (the streamfunction form's single forward FFT)."""
+        return sfft.rfft2(r, workers=1)
+
+    def inverse1(self, h, out):
+        """Inverse transform of h (consumed); a new array (`out` is not used)."""
+        return _irfft2(h, self.nx)
 
 
 def fftw_wisdom_path():
@@ -471,6 +490,23 @@ class FFTWTransforms:
             out.append(o)
         return out[0], out[1]
 
+    def forward1(self, r):
+        """Transform of one aligned (ny, nx) array (left intact) into the first internal
+        coefficient array, valid until the next call."""
+        self._fx.update_arrays(r, self._uh)
+        self._fx.execute()
+        self._fy.update_arrays(self._uh, self._uh)
+        self._fy.execute()
+        return self._uh
+
+    def inverse1(self, h, out):
+        """Unnormalised inverse transform of h (consumed) into the aligned array `out`."""
+        self._iy.update_arrays(h, h)
+        self._iy.execute()
+        self._ix.update_arrays(h, out)
+        self._ix.execute()
+        return out
+
 
 def make_fft(grid, fft="auto"):
     """The FFT backend object for `grid`: 'fftw', 'scipy' or 'auto' (:func:`default_fft`)."""
@@ -531,6 +567,9 @@ class FluidSolver:
         self._ru = self.fft.empty(shp, PAGE_OFFSETS["ru"])
         self._rv = self.fft.empty(shp, PAGE_OFFSETS["rv"])
         self._rowbuf = np.zeros(_fluid.rowbuf_size(grid.nx) if _fluid is not None else 0)  # the compiled pass's scratch
+        self._w = placed(shp, PAGE_OFFSETS["w"])   # the streamfunction solve's scratch (curl of r, then ψ)
+        self._pool_u = ReusePool(shp, PAGE_OFFSETS["u"])   # the new velocity (see ReusePool)
+        self._pool_v = ReusePool(shp, PAGE_OFFSETS["v"])
         self._factors_dt = None  # dt of the cached spectral factors
         self.dt_old = 0.0  # 0: no previous advection term (first step is forward Euler)
         self.t = 0.0
@@ -650,29 +689,37 @@ class FluidSolver:
         return self._ru, self._rv, umax, vmax
 
     def end_step(self):
-        """Second half of :meth:`step`: FFTs, Helmholtz solve + projection, inverse FFTs;
-        advances t. Returns whether the new velocity is finite."""
+        """Second half of :meth:`step`: the Helmholtz solve and projection (compiled: in
+        streamfunction form, one forward and one inverse FFT; NumPy reference: both components,
+        two of each); advances t. Returns whether the new velocity is finite."""
         dt = self._dt_pending
         if dt is None:
             raise LampreyError("end_step called without begin_step")
         g = self.grid
-        uh, vh = self.fft.forward(self._ru, self._rv)
         if self.backend == "cython":
             if self._factors_dt != dt:
                 nk = g.nx // 2 + 1
-                self._S = np.empty((g.ny, nk))
-                self._Q = np.empty((g.ny, nk))
-                _fluid.spectral_factors(g.ax, g.ay, 1.0 / dt, 0.5 * self.nu, self._S, self._Q)
-                if self.fft.scale != 1.0:   # the solve is linear in (S, Q): the FFT's normalisation
-                    self._S *= self.fft.scale
-                    self._Q *= self.fft.scale
+                S = np.empty((g.ny, nk))
+                Q = np.empty((g.ny, nk))
+                _fluid.spectral_factors(g.ax, g.ay, 1.0 / dt, 0.5 * self.nu, S, Q)
+                # ψ/h from h·curl(r): Q = S/l, times 1/h² and the FFT's normalisation
+                self._P = Q * (self.fft.scale / (g.h * g.h))
+                # the uniform flow: S at k = 0 (1/(1/dt)) times the mean of r
+                self._mean_factor = float(S[0, 0]) / (g.nx * g.ny)
                 self._factors_dt = dt
-            # the real factors precomputed per dt: in the step the divisions of the on-the-fly
-            # solve (_fluid.spectral_solve) cost more than reading the tables (0.27 vs 0.15 ms)
-            _fluid.spectral_solve_cached(uh, vh, g.ax, g.ay, self._S, self._Q)
+            w = self._w
+            su, sv = _fluid.curl_rhs(self._ru, self._rv, w)
+            wh = self.fft.forward1(w)
+            _fluid.spectral_scale(wh, self._P)
+            psi = self.fft.inverse1(wh, w)
+            u = self._pool_u.take()
+            v = self._pool_v.take()
+            _fluid.velocity_from_psi(psi, u, v, su * self._mean_factor, sv * self._mean_factor)
+            self.u, self.v = u, v
         else:
+            uh, vh = self.fft.forward(self._ru, self._rv)
             uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * self.nu)
-        self.u, self.v = self.fft.inverse(uh, vh)
+            self.u, self.v = self.fft.inverse(uh, vh)
         # a non-finite value anywhere reaches every point through the FFTs: one row suffices
         finite = math.isfinite(self.u[0].sum() + self.v[0].sum())
         self.dt_old = dt
@@ -682,28 +729,27 @@ class FluidSolver:
         return finite
 
 
-def fft_floor(grid, rounds=10, arrays=None, per_round=20, fft="scipy"):
-    """Time (ms) of the FFTs one fluid step performs: two forward and two inverse transforms
-    of (ny, nx) arrays, the same calls as :meth:`FluidSolver.end_step` (``fft``: a backend
-    name or a solver's backend object, e.g. ``solver.fft``): the mean over a round of
-    `per_round` repetitions, best of `rounds` rounds. `arrays`: the two (ny, nx) arrays to
-    transform (e.g. a solver's right-hand side buffers, so that the floor is measured on the
-    step's own arrays); default random."""
+def fft_floor(grid, rounds=10, array=None, per_round=20, fft="scipy"):
+    """Time (ms) of the FFTs one compiled fluid step performs: one forward and one inverse
+    transform of an (ny, nx) array, the same calls as :meth:`FluidSolver.end_step` (``fft``: a
+    backend name or a solver's backend object, e.g. ``solver.fft``): the mean over a round of
+    `per_round` repetitions, best of `rounds` rounds. `array`: the (ny, nx) array to transform
+    (e.g. a solver's scratch ``_w``, so that the floor is measured on the step's own arrays);
+    default random."""
     import time
 
     tr = make_fft(grid, fft) if isinstance(fft, str) else fft
-    if arrays is None:
-        a = tr.empty(grid.shape)
+    if array is None:
+        a = tr.empty(grid.shape, PAGE_OFFSETS["w"])
         a[...] = np.random.default_rng(0).standard_normal(grid.shape)
-        b = tr.empty(grid.shape)
-        b[...] = a
     else:
-        a, b = arrays
+        a = array
+    out = placed_empty(grid.shape, PAGE_OFFSETS["u"])
     best = np.inf
     for _ in range(max(1, rounds)):
         t0 = time.perf_counter()
         for _ in range(per_round):
-            ah, bh = tr.forward(a, b)
-            tr.inverse(ah, bh)
+            ah = tr.forward1(a)
+            tr.inverse1(ah, out)
         best = min(best, (time.perf_counter() - t0) / per_round)
     return best * 1e3

@@ -171,6 +171,51 @@ def test_kernels_individually_match_reference(nx, ny):
     _fluid.spectral_solve_cached(uc, vc, g.ax, g.ay, S, Q)
     assert np.abs(uc - a).max() < 1e-13 * np.abs(a).max()
     assert np.abs(vc - b).max() < 1e-13 * np.abs(b).max()
+    # the streamfunction form's passes: h × the corner curl and the sums of r, the real factor,
+    # and the velocity from ψ, against their NumPy definitions (element by element: exact)
+    w = np.empty(g.shape)
+    su, sv = _fluid.curl_rhs(ru, rv, w)
+    assert np.array_equal(w, (rv - np.roll(rv, 1, axis=1)) - (ru - np.roll(ru, 1, axis=0)))
+    assert abs(su - ru.sum()) < 1e-12 * np.abs(ru).sum() and abs(sv - rv.sum()) < 1e-12 * np.abs(rv).sum()
+    wh = sfft.rfft2(w)
+    P = rng.standard_normal(wh.shape)
+    ref_wh = wh * P
+    _fluid.spectral_scale(wh, P)
+    assert np.array_equal(wh, ref_wh)
+    psi = rng.standard_normal(g.shape)
+    uo, vo = np.empty(g.shape), np.empty(g.shape)
+    _fluid.velocity_from_psi(psi, uo, vo, 0.25, -0.5)
+    assert np.array_equal(uo, (np.roll(psi, -1, axis=0) - psi) + 0.25)
+    assert np.array_equal(vo, (psi - np.roll(psi, -1, axis=1)) + (-0.5))
+
+
+@pytest.mark.parametrize("fft", ["scipy", "fftw"])
+@pytest.mark.parametrize("nx,ny", [(48, 30), (33, 17)])
+def test_streamfunction_solve_equals_projecting_both_components(fft, nx, ny):
+    """The compiled step solves in streamfunction form (the curl of r, one FFT each way, a
+    uniform flow from the means of r); the reference solves and projects u and v (two FFTs each
+    way). One step from a divergence-free state with a force that has a large uniform part and
+    grid-scale content (every wavenumber, the Nyquist ones of the even sizes included): the same
+    new velocity to 1e-13 of its size, divergence-free to round-off, and the mean velocity
+    advanced by exactly dt ⟨f⟩/ρ."""
+    if fft == "fftw" and not fluid.fftw_available():
+        pytest.skip("pyFFTW not installed")
+    g = Grid(nx, ny, 0.21)
+    r, rng = random_state(g, seed=11)
+    a = FluidSolver(g, rho=1.3, mu=0.02, fft=fft)
+    b = FluidSolver(g, rho=1.3, mu=0.02, backend="numpy")
+    for s in (a, b):
+        s.set_velocity(r.u, r.v)
+    fu = 40.0 + rng.standard_normal(g.shape)
+    fv = -25.0 + rng.standard_normal(g.shape)
+    u0m, v0m = a.u.mean(), a.v.mean()
+    a.step(0.003, fu, fv)
+    b.step(0.003, fu, fv)
+    scale = max(np.abs(b.u).max(), np.abs(b.v).max())
+    assert np.abs(a.u - b.u).max() < 1e-13 * scale and np.abs(a.v - b.v).max() < 1e-13 * scale
+    assert np.abs(a.divergence()).max() < 1e-12 * scale / g.h
+    assert abs(a.u.mean() - (u0m + 0.003 * fu.mean() / 1.3)) < 1e-13 * scale
+    assert abs(a.v.mean() - (v0m + 0.003 * fv.mean() / 1.3)) < 1e-13 * scale
 
 
 def test_nonfinite_velocity_flagged():
@@ -214,9 +259,8 @@ def test_step_arrays_stay_at_their_page_offsets(fft):
     s = FluidSolver(g, fft=fft)
     s.set_velocity(r.u, r.v)
     names = ("u", "v", "nu_old", "nv_old")
-    # scipy.fft returns new arrays of its own for u, v
-    checked = ("nu_old", "nv_old", "ru", "rv") if fft == "scipy" else names + ("ru", "rv")
-    offset = lambda k: getattr(s, "_" + k if k in ("ru", "rv") else k).ctypes.data % 4096  # noqa: E731
+    checked = names + ("ru", "rv", "w")
+    offset = lambda k: getattr(s, "_" + k if k in ("ru", "rv", "w") else k).ctypes.data % 4096  # noqa: E731
     for _ in range(3):
         s.step(0.01)
     assert {k: offset(k) for k in checked} == {k: fluid.PAGE_OFFSETS[k] for k in checked}
@@ -288,18 +332,21 @@ np.savez(sys.argv[1], **s.state_dict())
 
 
 @needs_fftw
-def test_inverse_reuses_only_arrays_nobody_keeps():
-    """The FFTW backend writes each step's new u, v into arrays of its pool (fluid.ReusePool):
+@pytest.mark.parametrize("fft", ["fftw", "scipy"])
+def test_inverse_reuses_only_arrays_nobody_keeps(fft):
+    """The compiled step writes each step's new u, v into arrays of its pool (fluid.ReusePool):
     an old velocity that anybody still holds, as an array or through a view, keeps its values;
     with nothing held, the step cycles through a bounded set of arrays; and the result is the
     same as with a new array every step."""
     g = Grid(64, 16, 0.1)
     r, _ = random_state(g, seed=5)
-    a = FluidSolver(g, rho=1.3, mu=0.02, fft="fftw")
-    b = FluidSolver(g, rho=1.3, mu=0.02, fft="fftw")
+    if fft == "fftw" and not fluid.fftw_available():
+        pytest.skip("pyFFTW not installed")
+    a = FluidSolver(g, rho=1.3, mu=0.02, fft=fft)
+    b = FluidSolver(g, rho=1.3, mu=0.02, fft=fft)
     for s in (a, b):
         s.set_velocity(r.u, r.v)
-    b.fft._pool_u.keep = b.fft._pool_v.keep = 0   # the pool makes a new array every time
+    b._pool_u.keep = b._pool_v.keep = 0   # the pool makes a new array every time
     kept, views = [], []
     addresses = set()
     for n in range(12):
@@ -315,7 +362,7 @@ def test_inverse_reuses_only_arrays_nobody_keeps():
     for held, values in kept + views:
         assert np.array_equal(held, values)
     assert not any(np.shares_memory(held, a.u) or np.shares_memory(held, a.v) for held, _ in kept + views)
-    assert len(addresses) <= 3 and len(a.fft._pool_u._arrays) <= 3
+    assert len(addresses) <= 3 and len(a._pool_u._arrays) <= 3
     assert {x.ctypes.data % 4096 for x in (a.u, a.v)} == {fluid.PAGE_OFFSETS["u"], fluid.PAGE_OFFSETS["v"]}
 
 
