@@ -95,6 +95,16 @@ class NumericsConfig:
     #: swim faster (the book's Results, "The nodes' forces smoothed along the body"). Left out of
     #: the written configuration at 0.
     filament_smooth_h: float = field(default=0.0, metadata={"omit_default": True})
+    #: amplitude, in grid spacings h, of a random displacement of every node at t = 0 (each
+    #: coordinate a Gaussian of this standard deviation; 0: none, every run before it). For
+    #: ensembles: the coupled runs are chaotic, so a change in the last bits (another FFT library,
+    #: another CPU) grows to the size of the motion within the 10 s, and one run is one sample.
+    #: Members that differ only in `perturb_seed`, at an amplitude far below anything physical
+    #: (1e-9 h), sample that spread on purpose. Left out of the written configuration at 0.
+    perturb_nodes_h: float = field(default=0.0, metadata={"omit_default": True})
+    #: the seed of that displacement (numpy's default_rng); used only where perturb_nodes_h > 0.
+    #: Left out of the written configuration at 0.
+    perturb_seed: int = field(default=0, metadata={"omit_default": True})
 
 
 @dataclass
@@ -181,7 +191,11 @@ class SwimmerConfig:
                 if f.name in ("kernel", "fft", "kappa") or (f.name == "Fmax" and v is None):
                     continue
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h",
-                                                                    "lateral_spacing_c", "spine_bending_c", "filament_smooth_h"))
+                                                                    "lateral_spacing_c", "spine_bending_c", "filament_smooth_h",
+                                                                    "perturb_nodes_h", "perturb_seed"))
+        ps = self.numerics.perturb_seed
+        if isinstance(ps, bool) or not isinstance(ps, int):
+            raise LampreyError(f"configuration numerics.perturb_seed = {ps!r}; expected an integer ≥ 0")
         if not (0 < self.activation.duty < 1):
             raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
         from .fluid import FFT_BACKENDS, fftw_available

@@ -71,6 +71,10 @@ class Swimmer:
         X[:, 0] += fc.head_x_L * L - X[:, 0].min()
         X[:, 1] += 0.5 * self.grid.Ly - np.mean(X[:, 1])
         self.X0 = X
+        eps = float(config.numerics.perturb_nodes_h)
+        if eps > 0:   # an ensemble member: every node displaced by a Gaussian of eps·h (numerics.perturb_*)
+            rng = np.random.default_rng(int(config.numerics.perturb_seed))
+            X = X + (eps * h) * rng.standard_normal(X.shape)
         s = b.structure
         ac = config.activation
         wave = act.ActivationWave(length=L, period=ac.period, duty=ac.duty, vact=ac.v_act_Ls,

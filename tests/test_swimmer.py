@@ -87,6 +87,29 @@ def test_filament_smoothing_leaves_the_fluid_zero_net_force_and_torque():
         Swimmer(cfg)
 
 
+def test_ensemble_perturbation_displaces_the_nodes_as_configured():
+    """numerics.perturb_nodes_h = ε, perturb_seed = k: at t = 0 every node coordinate is off the
+    straight body by a Gaussian of standard deviation ε h (the sample's within 10 % over 2 × 1283
+    values), the same for the same seed and independent for another; the rest shape (X0) is
+    untouched; at ε = 0 (the default) neither key is written, and the nodes are exactly X0."""
+    cfg = small()
+    base = Swimmer(cfg)
+    assert np.array_equal(base.ib.X, base.X0)
+    assert "perturb" not in cfg.to_json()
+    cfg.numerics.perturb_nodes_h = 1e-3
+    members = []
+    for seed in (1, 1, 2):
+        cfg.numerics.perturb_seed = seed
+        sw = Swimmer(cfg)
+        assert np.array_equal(sw.X0, base.X0)
+        members.append((sw.ib.X - sw.X0) / (1e-3 * sw.grid.h))
+    assert "perturb_seed" in cfg.to_json()
+    d1, d1b, d2 = members
+    assert np.array_equal(d1, d1b)
+    assert abs(d1.std() - 1.0) < 0.1 and abs(d1.mean()) < 0.1
+    assert abs(np.corrcoef(d1.ravel(), d2.ravel())[0, 1]) < 0.1
+
+
 def test_spine_bending_enters_the_forces_and_the_time_step_check():
     """numerics.spine_bending_c = c adds SpineBending's force to the swimmer's (the difference of
     the forces with and without it, at one state, is that force, to 1e-10 of the largest total
