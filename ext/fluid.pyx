@@ -116,7 +116,7 @@ def curl_rhs(double[:, ::1] ru, double[:, ::1] rv, double[:, ::1] w):
     cdef double sums[2]
     if rv.shape[0] != ny or rv.shape[1] != nx or w.shape[0] != ny or w.shape[1] != nx:
         raise ValueError("curl_rhs: shapes disagree")
-    if ny < 2 or nx < 2:
+    if ny < 2 or nx < 4:
         raise ValueError("curl_rhs: grid too small")
     with nogil:
         fluid_curl_rhs(ny, nx, &ru[0, 0], &rv[0, 0], &w[0, 0], sums)
@@ -129,7 +129,7 @@ def velocity_from_psi(double[:, ::1] psi, double[:, ::1] u, double[:, ::1] v, do
     cdef int ny = psi.shape[0], nx = psi.shape[1]
     if u.shape[0] != ny or u.shape[1] != nx or v.shape[0] != ny or v.shape[1] != nx:
         raise ValueError("velocity_from_psi: shapes disagree")
-    if ny < 2 or nx < 2:
+    if ny < 2 or nx < 4:
         raise ValueError("velocity_from_psi: grid too small")
     with nogil:
         fluid_velocity_from_psi(ny, nx, &psi[0, 0], &u[0, 0], &v[0, 0], um, vm)

@@ -655,14 +655,19 @@ void fluid_spectral_solve_cached(int ny, int nk, double *restrict uh, double *re
  * is the same new velocity as the solve-and-project of the two components (to round-off), with
  * one forward and one inverse FFT instead of two of each.
  *
+ * The three passes below are written with the 4-wide vector type v4d (defined above for the
+ * spectral solve). Their arithmetic is element by element, and the sums run in four lanes that
+ * are added in a fixed order, so the baseline, AVX2 and AVX-512 builds give the same bits. They
+ * need nx >= 4 (the wrappers check it).
+ *
  * fluid_curl_rhs: w[j, i] = (rv[j, i] - rv[j, i-1]) - (ru[j, i] - ru[j-1, i]) (h times the
- * discrete curl at the corner (i h, j h)), and the sums of ru and rv (four partial sums per
- * row, added in a fixed order: the same on every run). */
+ * discrete curl at the corner (i h, j h)), and the sums of ru and rv, in one pass. */
 static inline __attribute__((always_inline)) void curl_rhs_body(int ny, int nx, const double *restrict ru,
                                                                  const double *restrict rv, double *restrict w,
                                                                  double *restrict sums)
 {
-    double su = 0.0, sv = 0.0;
+    v4d A = {0.0, 0.0, 0.0, 0.0}, B = {0.0, 0.0, 0.0, 0.0};
+    double ta = 0.0, tb = 0.0;
     const int n4 = nx & ~3;
     for (int j = 0; j < ny; j++) {
         const double *restrict ur = ru + (size_t)j * nx;
@@ -670,20 +675,24 @@ static inline __attribute__((always_inline)) void curl_rhs_body(int ny, int nx, 
         const double *restrict vr = rv + (size_t)j * nx;
         double *restrict wr = w + (size_t)j * nx;
         wr[0] = (vr[0] - vr[nx - 1]) - (ur[0] - um[0]);
-        for (int i = 1; i < nx; i++)
+        for (int i = 1; i < 4; i++)
             wr[i] = (vr[i] - vr[i - 1]) - (ur[i] - um[i]);
-        double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0, b0 = 0.0, b1 = 0.0, b2 = 0.0, b3 = 0.0;
-        for (int i = 0; i < n4; i += 4) {
-            a0 += ur[i], a1 += ur[i + 1], a2 += ur[i + 2], a3 += ur[i + 3];
-            b0 += vr[i], b1 += vr[i + 1], b2 += vr[i + 2], b3 += vr[i + 3];
+        A += ld4(ur);
+        B += ld4(vr);
+        for (int i = 4; i < n4; i += 4) {
+            const v4d x = ld4(ur + i), y = ld4(vr + i);
+            st4(wr + i, (y - ld4(vr + i - 1)) - (x - ld4(um + i)));
+            A += x;
+            B += y;
         }
-        for (int i = n4; i < nx; i++)
-            a0 += ur[i], b0 += vr[i];
-        su += (a0 + a1) + (a2 + a3);
-        sv += (b0 + b1) + (b2 + b3);
+        for (int i = n4; i < nx; i++) {
+            wr[i] = (vr[i] - vr[i - 1]) - (ur[i] - um[i]);
+            ta += ur[i];
+            tb += vr[i];
+        }
     }
-    sums[0] = su;
-    sums[1] = sv;
+    sums[0] = ((A[0] + A[1]) + (A[2] + A[3])) + ta;
+    sums[1] = ((B[0] + B[1]) + (B[2] + B[3])) + tb;
 }
 
 /* fluid_velocity_from_psi: u[j, i] = (psi[j+1, i] - psi[j, i]) + um,
@@ -692,15 +701,34 @@ static inline __attribute__((always_inline)) void velocity_from_psi_body(int ny,
                                                                           double *restrict u, double *restrict v,
                                                                           double um, double vm)
 {
+    const v4d U = {um, um, um, um}, V = {vm, vm, vm, vm};
+    const int n4 = nx & ~3, m4 = (nx - 1) & ~3;
     for (int j = 0; j < ny; j++) {
         const double *restrict p = psi + (size_t)j * nx;
         const double *restrict pn = psi + (size_t)(j == ny - 1 ? 0 : j + 1) * nx;
         double *restrict ur = u + (size_t)j * nx, *restrict vr = v + (size_t)j * nx;
-        for (int i = 0; i < nx; i++)
+        for (int i = 0; i < n4; i += 4)
+            st4(ur + i, (ld4(pn + i) - ld4(p + i)) + U);
+        for (int i = n4; i < nx; i++)
             ur[i] = (pn[i] - p[i]) + um;
-        for (int i = 0; i < nx - 1; i++)
+        for (int i = 0; i < m4; i += 4)
+            st4(vr + i, (ld4(p + i) - ld4(p + i + 1)) + V);
+        for (int i = m4; i < nx - 1; i++)
             vr[i] = (p[i] - p[i + 1]) + vm;
         vr[nx - 1] = (p[nx - 1] - p[0]) + vm;
+    }
+}
+
+/* fluid_spectral_scale: wh[j, k] *= P[j, k] (complex by real, interleaved (re, im)). */
+static inline __attribute__((always_inline)) void spectral_scale_body(int ny, int nk, double *restrict wh,
+                                                                       const double *restrict P)
+{
+    const size_t n = (size_t)ny * nk, n2 = n & ~(size_t)1;
+    for (size_t m = 0; m < n2; m += 2)
+        st4(wh + 2 * m, ld4(wh + 2 * m) * dup2(P + m));
+    for (size_t m = n2; m < n; m++) {
+        wh[2 * m] *= P[m];
+        wh[2 * m + 1] *= P[m];
     }
 }
 
@@ -710,29 +738,25 @@ static inline __attribute__((always_inline)) void velocity_from_psi_body(int ny,
 #define PSI_ARGS int ny, int nx, const double *restrict psi, double *restrict u, double *restrict v, double um, \
     double vm
 #define PSI_CALL ny, nx, psi, u, v, um, vm
+#define SCALE_ARGS int ny, int nk, double *restrict wh, const double *restrict P
+#define SCALE_CALL ny, nk, wh, P
 
 __attribute__((noinline)) static void curl_rhs_default(CURL_ARGS) { curl_rhs_body(CURL_CALL); }
 __attribute__((noinline)) static void velocity_from_psi_default(PSI_ARGS) { velocity_from_psi_body(PSI_CALL); }
+__attribute__((noinline)) static void spectral_scale_default(SCALE_ARGS) { spectral_scale_body(SCALE_CALL); }
 #if DISPATCH_AVX2
 __attribute__((AVX2_TARGET, noinline)) static void curl_rhs_avx2(CURL_ARGS) { curl_rhs_body(CURL_CALL); }
-__attribute__((AVX512_TARGET, noinline)) static void curl_rhs_avx512(CURL_ARGS) { curl_rhs_body(CURL_CALL); }
 __attribute__((AVX2_TARGET, noinline)) static void velocity_from_psi_avx2(PSI_ARGS)
 {
     velocity_from_psi_body(PSI_CALL);
 }
-__attribute__((AVX512_TARGET, noinline)) static void velocity_from_psi_avx512(PSI_ARGS)
-{
-    velocity_from_psi_body(PSI_CALL);
-}
+__attribute__((AVX2_TARGET, noinline)) static void spectral_scale_avx2(SCALE_ARGS) { spectral_scale_body(SCALE_CALL); }
 #endif
 
+/* (The passes are memory-bound and 4 wide: the AVX2 build serves AVX-512 CPUs too.) */
 void fluid_curl_rhs(CURL_ARGS)
 {
 #if DISPATCH_AVX2
-    if (have_avx512()) {
-        curl_rhs_avx512(CURL_CALL);
-        return;
-    }
     if (have_avx2_fma()) {
         curl_rhs_avx2(CURL_CALL);
         return;
@@ -744,10 +768,6 @@ void fluid_curl_rhs(CURL_ARGS)
 void fluid_velocity_from_psi(PSI_ARGS)
 {
 #if DISPATCH_AVX2
-    if (have_avx512()) {
-        velocity_from_psi_avx512(PSI_CALL);
-        return;
-    }
     if (have_avx2_fma()) {
         velocity_from_psi_avx2(PSI_CALL);
         return;
@@ -756,12 +776,13 @@ void fluid_velocity_from_psi(PSI_ARGS)
     velocity_from_psi_default(PSI_CALL);
 }
 
-/* fluid_spectral_scale: wh[j, k] *= P[j, k] (complex by real, interleaved (re, im)). */
-void fluid_spectral_scale(int ny, int nk, double *restrict wh, const double *restrict P)
+void fluid_spectral_scale(SCALE_ARGS)
 {
-    const size_t n = (size_t)ny * nk;
-    for (size_t m = 0; m < n; m++) {
-        wh[2 * m] *= P[m];
-        wh[2 * m + 1] *= P[m];
+#if DISPATCH_AVX2
+    if (have_avx2_fma()) {
+        spectral_scale_avx2(SCALE_CALL);
+        return;
     }
+#endif
+    spectral_scale_default(SCALE_CALL);
 }
