@@ -205,6 +205,9 @@ SIDE_STUDIES = {
     "filament": {("numerics", "spine_bending_c"), ("numerics", "filament_smooth_h")},
     "filament_sigma": {("numerics", "spine_bending_c"), ("numerics", "filament_smooth_h"), ("t_end",), ("fluid", "nx"),
                        ("numerics", "dt")},
+    # the ensemble of VLWσ and 000S (figures/_ensemble.py): the paper profile with the nodes
+    # displaced at t = 0 by 1e-9 h, one seed per member
+    "ensemble": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed")},
 }
 
 
@@ -643,3 +646,39 @@ def test_filament_records_keep_the_torque_where_they_say():
     for name in os.listdir(_filament.SIGMA_ROOT) if os.path.isdir(_filament.SIGMA_ROOT) else []:
         if name.endswith("_62f0b69"):
             assert Run(os.path.join(_filament.SIGMA_ROOT, name)).provenance["git_commit"].startswith("62f0b69"), name
+
+
+def test_ensemble_members_start_alike_and_come_apart():
+    """The ensemble (figures/data/ensemble, figures/_ensemble.py) samples one swimmer: each member
+    has the study's configuration of its code (figures/data/paper) but for the perturbation,
+    1e-9 h with its own seed; over the first second every member swims at its code's speed in the
+    study's run to 1e-3 L/s (a billionth of a cell changes nothing yet, and nor do the other
+    solver and CPU of the study's run); and by the end each member's centre of mass is at least
+    0.1 L from the first member's (the chaos has made them separate samples)."""
+    from lampreyib.reproduction import interval_speeds
+    from lampreyib.store import Run
+
+    import _ensemble
+
+    ms = _ensemble.members()
+    if not ms:
+        pytest.skip(f"no {_ensemble.ROOT}")
+    dflt = _flat(SwimmerConfig().to_dict())
+    for code, members in ms.items():
+        study = _common.run_dir(code, os.path.join(DATA, "paper"))
+        ref = Run(study)
+        b = _flat(ref.config)
+        u_ref = interval_speeds(ref, every=1.0)[1][0] / ref.metadata["length"]
+        seeds = [s for s, _ in members]
+        assert len(set(seeds)) == len(seeds) >= 2, code
+        for seed, d in members:
+            r = Run(d)
+            a = _flat(r.config)
+            changed = {k for k in set(a) | set(b) if a.get(k, dflt.get(k)) != b.get(k, dflt.get(k))}
+            assert changed == {("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed")}, (d, changed)
+            assert a[("numerics", "perturb_nodes_h")] == 1e-9 and a[("numerics", "perturb_seed")] == seed, d
+            assert r.provenance.get("git_commit") and r.provenance.get("wall_s"), d
+            u = interval_speeds(r, every=1.0)[1][0] / r.metadata["length"]
+            assert abs(u - u_ref) < 1e-3, (d, u, u_ref)
+        for seed, t_small, t_large, rate in _ensemble.apart_times(code):
+            assert np.isfinite(t_large), (code, seed)

@@ -5,6 +5,7 @@
 # (the package of that tree is used, and named in each run's provenance):
 #   bash dev/swimming/ensemble.sh OUT MEMBERS EPS CODE [CODE ...]
 # e.g. bash dev/swimming/ensemble.sh /work/runs/ensemble 8 1e-9 VLWs 000S
+# SET="numerics.dt=5e-5 …" (optional) changes entries of the configuration too, the same for every member.
 # Each run goes to OUT/CODE_pSEED (its configuration beside it as OUT/CODE_pSEED.json); a run already
 # finished is skipped and an interrupted one resumed (--resume), so the script can be started again.
 set -euo pipefail
@@ -21,7 +22,11 @@ import json, sys
 d = json.load(sys.stdin)
 d['numerics']['perturb_nodes_h'] = float(sys.argv[1])
 d['numerics']['perturb_seed'] = int(sys.argv[2])
-json.dump(d, open(sys.argv[3], 'w'), indent=1, ensure_ascii=False)" "$eps" "$k" "$cfg"
+for item in sys.argv[4].split():
+    key, val = item.split('=', 1)
+    sec, name = key.split('.')
+    d[sec][name] = json.loads(val)
+json.dump(d, open(sys.argv[3], 'w'), indent=1, ensure_ascii=False)" "$eps" "$k" "$cfg" "${SET:-}"
     jobs+=("$code $cfg $out/${code}_p$k")
   done
 done
