@@ -89,14 +89,15 @@ def member_results(root=ROOT):
 
 
 def summary(results):
-    """{code: {metric: {mean, sd, min, max, n}}} over the members (sd with n − 1)."""
+    """{code: {metric: {mean, sd, median, min, max, n}}} over the members (sd with n − 1)."""
     out = {}
     for code, rows in results.items():
         out[code] = {}
         for m, _ in METRICS + (("turn", ""),):
             x = np.array([r[m] for r in rows], dtype=float)
             out[code][m] = {"mean": float(x.mean()), "sd": float(x.std(ddof=1)) if x.size > 1 else float("nan"),
-                            "min": float(x.min()), "max": float(x.max()), "n": int(x.size)}
+                            "median": float(np.median(x)), "min": float(x.min()), "max": float(x.max()),
+                            "n": int(x.size)}
     return out
 
 
@@ -214,13 +215,13 @@ def _fmt(x, nd=3):
 
 
 def table_rows(results, summ):
-    """Rows [metric label, code, mean ± sd, min – max, paper] of the summary."""
+    """Rows [metric label, code, mean ± sd, median, min – max, paper] of the summary."""
     rows = []
     for m, label in METRICS:
         for code in results:
             s = summ[code][m]
-            rows.append([label, code, f"{_fmt(s['mean'])} ± {_fmt(s['sd'], 2)}", f"{_fmt(s['min'])} – {_fmt(s['max'])}",
-                         _fmt(paper_value(m, code))])
+            rows.append([label, code, f"{_fmt(s['mean'])} ± {_fmt(s['sd'], 2)}", _fmt(s["median"]),
+                         f"{_fmt(s['min'])} – {_fmt(s['max'])}", _fmt(paper_value(m, code))])
     return rows
 
 
