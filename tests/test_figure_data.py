@@ -208,6 +208,9 @@ SIDE_STUDIES = {
     # the ensemble of VLWσ and 000S (figures/_ensemble.py): the paper profile with the nodes
     # displaced at t = 0 by 1e-9 h, one seed per member
     "ensemble": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed")},
+    # the same ensemble of VLWσ with half the time step
+    "ensemble_dt5e-05": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed"),
+                         ("numerics", "dt")},
 }
 
 
