@@ -1,7 +1,8 @@
-"""The ensemble of the paper's two named swimmers, read for the book's Results chapter.
+"""The ensembles of the paper's named swimmers, read for the book's Results chapter.
 
 The runs (``figures/data/ensemble/CODE_pK``, σ written s; each from a clean clone, its commit in
-its provenance; made by ``bash dev/swimming/ensemble.sh OUT 8 1e-9 VLWs 000S`` and compacted by
+its provenance; made by ``bash dev/swimming/ensemble.sh OUT 8 1e-9 VLWs 000S`` (and ``VL00 VLW0``,
+the paper's comparison of the power coefficient) and compacted by
 ``python dev/swimming/compact_study.py --out figures/data/ensemble --name "{code}_p{seed}" RUN …``):
 the paper profile (512 × 216 cells, Δt = 1e-4 s, 10 s) with only ``numerics.perturb_nodes_h`` =
 1e-9 and ``numerics.perturb_seed`` = K added, K = 1, 2, …: every node displaced at t = 0 by a
@@ -23,14 +24,15 @@ if os.path.dirname(HERE) not in sys.path:
 
 DATA = os.path.join(HERE, "data")
 ROOT = os.path.join(DATA, "ensemble")
-#: (metric of lampreyib.analysis.analyze, column label, how the paper's value is compared:
-#: key of lampreyib.reproduction.PAPER for the code, or for both ("stiff" group entries; both
-#: codes have a stiff or calcium-dependent spring), and a factor on our metric)
+#: (metric of lampreyib.analysis.analyze, column label)
 METRICS = (("U_Ls", "U (L/s)"), ("A_L", "A_L (L, peak to peak)"), ("St", "St"),
            ("wavelength_L", "λ (L)"), ("wave_speed_Ls", "wave speed (L/s)"), ("phase_lag", "phase lag"),
-           ("CoT", "CoT (mJ cm⁻¹ g⁻¹)"))
-PAPER_KEYS = {"U_Ls": {"VLWσ": "U_VLWs", "000S": "U_000S"}, "A_L": "A2_stiff", "St": "St_stiff",
-              "wavelength_L": "lam_stiff", "wave_speed_Ls": "c_stiff", "phase_lag": "lag_stiff"}
+           ("CoT", "CoT (mJ cm⁻¹ g⁻¹)"), ("CP", "C_P"))
+#: how the paper's value is found: the key of lampreyib.reproduction.PAPER for the code (U of the
+#: two named swimmers), else for the code's spring group ("stiff": a stiff or calcium-dependent
+#: series spring; "soft"), with {g} standing for the group; None: the paper gives none
+PAPER_KEYS = {"U_Ls": {"VLWσ": "U_VLWs", "000S": "U_000S", None: "U_{g}"}, "A_L": "A2_{g}", "St": "St_{g}",
+              "wavelength_L": "lam_{g}", "wave_speed_Ls": "c_{g}", "phase_lag": "lag_{g}"}
 #: ensembles of the same swimmers with another time step (figures/data/ensemble_dt5e-05: the same
 #: configuration with numerics.dt = 5e-5 s, made with SET="numerics.dt=5e-5")
 DT_ROOTS = (os.path.join(DATA, "ensemble_dt5e-05"),)
@@ -55,15 +57,20 @@ def members(root=ROOT):
 
 def paper_value(metric, code):
     """The paper's value for `metric` of `code` (A as half the peak-to-peak excursion, so
-    compared with A_L/2: returned ×2 here to stand beside our A_L), or None."""
+    compared with A_L/2: returned ×2 here to stand beside our A_L), or None. Codes with the soft
+    series spring (``…0``) take the paper's soft-spring values, the others its stiff-spring ones."""
+    from lampreyib.codes import SPRING_SOFT, parse_code
     from lampreyib.reproduction import PAPER
 
     key = PAPER_KEYS.get(metric)
     if isinstance(key, dict):
-        key = key.get(code)
+        key = key.get(code, key.get(None))
     if key is None:
         return None
-    row = next(r for r in PAPER if r["key"] == key)
+    key = key.format(g="soft" if parse_code(code).spring == SPRING_SOFT else "stiff")
+    row = next((r for r in PAPER if r["key"] == key), None)
+    if row is None:
+        return None
     return 2.0 * row["paper"] if row.get("amplitude") == "half" else row["paper"]
 
 
@@ -137,15 +144,45 @@ def study_percentile(results, code, study_root=os.path.join(DATA, "paper")):
     return u, float(np.mean([r["U_Ls"] < u for r in results[code]]))
 
 
-def cot_ratio(results, a="000S", b="VLWσ"):
-    """CoT(a) / CoT(b): (the ratio of the members' mean CoT, the smallest and the largest ratio
-    over all pairs of members), or None without both codes."""
+def cot_ratio(results, a="000S", b="VLWσ", metric="CoT"):
+    """metric(a) / metric(b) (by default the cost of transport): (the ratio of the members' means,
+    the smallest and the largest ratio over all pairs of members, the ratio of the members'
+    medians), or None without both codes. C_P goes as U⁻³, so its mean is held by the slowest
+    members and the ratio of the medians says more."""
     if a not in results or b not in results:
         return None
-    ca = np.array([r["CoT"] for r in results[a]])
-    cb = np.array([r["CoT"] for r in results[b]])
+    ca = np.array([r[metric] for r in results[a]])
+    cb = np.array([r[metric] for r in results[b]])
     pairs = ca[:, None] / cb[None, :]
-    return float(ca.mean() / cb.mean()), float(pairs.min()), float(pairs.max())
+    return (float(ca.mean() / cb.mean()), float(pairs.min()), float(pairs.max()),
+            float(np.median(ca) / np.median(cb)))
+
+
+def paper_ratios(results):
+    """The paper's ratio claims (lampreyib.reproduction.PAPER, kinds "ratio", "pairs_V" and
+    "pairs_sigma") for every pair of codes that both have members here: [{key, wording, a, b,
+    metric, mean, median, min, max, paper}], mean/median the ratio of the members' means/medians
+    and min/max its range over all pairs of members (cot_ratio)."""
+    from lampreyib.reproduction import PAPER
+
+    out = []
+    for p in PAPER:
+        if p.get("kind") == "ratio":
+            pairs = [tuple(p["codes"])]
+        elif p.get("kind") == "pairs_V":
+            pairs = [(c, "V" + c[1:]) for c in results if c[0] == "0"]
+        elif p.get("kind") == "pairs_sigma":
+            pairs = [(c, c[:3] + "S") for c in results if c[3] == "σ"]
+        else:
+            continue
+        for a, b in pairs:
+            r = cot_ratio(results, a, b, metric=p["metric"])
+            if r is not None:
+                paper = p.get("paper_text") or (f"{p['paper'][0]:g}–{p['paper'][1]:g}" if isinstance(p["paper"], tuple)
+                                                else f"{p['paper']:g}")
+                out.append({"key": p["key"], "wording": p["wording"], "section": p.get("section"), "a": a, "b": b, "metric": p["metric"],
+                            "mean": r[0], "median": r[3], "min": r[1], "max": r[2], "paper": paper})
+    return out
 
 
 def distance_at(path, at):
@@ -190,8 +227,13 @@ def make_figure(results, study=None):
     import matplotlib.pyplot as plt
 
     codes = list(results)
-    fig, axes = plt.subplots(1, len(codes), figsize=(4.6 * len(codes), 3.4), sharey=True, constrained_layout=True)
-    axes = np.atleast_1d(axes)
+    ncol = min(len(codes), 2)
+    nrow = -(-len(codes) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.4 * nrow), sharey=True, squeeze=False,
+                             constrained_layout=True)
+    for ax in axes.flat[len(codes):]:
+        ax.set_visible(False)
+    axes = axes.flat[:len(codes)]
     for ax, code in zip(axes, codes):
         for r in results[code]:
             t = np.arange(r["speeds"].size) + 0.5
@@ -205,7 +247,8 @@ def make_figure(results, study=None):
         ax.set_title(f"{code}: {len(results[code])} members")
         ax.set_xlabel("t (s), middle of each 1-s interval")
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("U over the second (L/s)")
+    for ax in axes[::ncol]:
+        ax.set_ylabel("U over the second (L/s)")
     axes[-1].legend(fontsize=7, ncol=2, loc="upper left")
     return fig
 
@@ -245,9 +288,9 @@ def main():
             print(f"  the study's run: U {sp[0]:.3f}, faster than {100 * sp[1]:.0f} % of the members")
     for row in table_rows(res, summ):
         print(" | ".join(row))
-    cr = cot_ratio(res)
-    if cr:
-        print(f"CoT(000S)/CoT(VLWσ): {cr[0]:.2f} from the means, {cr[1]:.2f} … {cr[2]:.2f} over the pairs")
+    for q in paper_ratios(res):
+        print(f"{q['metric']}({q['a']})/{q['metric']}({q['b']}): {q['mean']:.2f} from the means ({q['median']:.2f} from "
+              f"the medians), {q['min']:.2f} … {q['max']:.2f} over the pairs; the paper: {q['paper']}")
     ld = lead(res)
     if ld:
         print(f"000S farther from its start than VLWσ at 6 s in {ld[0]} of {ld[1]} pairs of members")
