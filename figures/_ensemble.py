@@ -158,11 +158,18 @@ def cot_ratio(results, a="000S", b="VLWσ", metric="CoT"):
             float(np.median(ca) / np.median(cb)))
 
 
+#: how a metric is written in the ratios' table
+RATIO_LABELS = {"CoT": "CoT", "CP": "C_P", "P_erg_s": "P"}
+
+
 def paper_ratios(results):
     """The paper's ratio claims (lampreyib.reproduction.PAPER, kinds "ratio", "pairs_V" and
     "pairs_sigma") for every pair of codes that both have members here: [{key, wording, a, b,
     metric, mean, median, min, max, paper}], mean/median the ratio of the members' means/medians
-    and min/max its range over all pairs of members (cot_ratio)."""
+    and min/max its range over all pairs of members (cot_ratio). A claim on C_P (the power over
+    ½ρcU³) comes with a second row for the metabolic power P itself (``P_erg_s``): the paper's
+    wording ("reduces the power") reads either way, and C_P's U⁻³ makes it huge for a swimmer
+    that barely moves."""
     from lampreyib.reproduction import PAPER
 
     out = []
@@ -175,12 +182,14 @@ def paper_ratios(results):
             pairs = [(c, c[:3] + "S") for c in results if c[3] == "σ"]
         else:
             continue
-        for a, b in pairs:
-            r = cot_ratio(results, a, b, metric=p["metric"])
+        metrics = (p["metric"], "P_erg_s") if p["metric"] == "CP" else (p["metric"],)
+        for (a, b), metric in ((ab, m) for ab in pairs for m in metrics):
+            r = cot_ratio(results, a, b, metric=metric)
             if r is not None:
                 paper = p.get("paper_text") or (f"{p['paper'][0]:g}–{p['paper'][1]:g}" if isinstance(p["paper"], tuple)
                                                 else f"{p['paper']:g}")
-                out.append({"key": p["key"], "wording": p["wording"], "section": p.get("section"), "a": a, "b": b, "metric": p["metric"],
+                out.append({"key": p["key"], "wording": p["wording"], "section": p.get("section"), "a": a, "b": b, "metric": metric,
+                            "label": RATIO_LABELS.get(metric, metric),
                             "mean": r[0], "median": r[3], "min": r[1], "max": r[2], "paper": paper})
     return out
 
@@ -289,7 +298,7 @@ def main():
     for row in table_rows(res, summ):
         print(" | ".join(row))
     for q in paper_ratios(res):
-        print(f"{q['metric']}({q['a']})/{q['metric']}({q['b']}): {q['mean']:.2f} from the means ({q['median']:.2f} from "
+        print(f"{q['label']}({q['a']})/{q['label']}({q['b']}): {q['mean']:.2f} from the means ({q['median']:.2f} from "
               f"the medians), {q['min']:.2f} … {q['max']:.2f} over the pairs; the paper: {q['paper']}")
     ld = lead(res)
     if ld:
