@@ -1,8 +1,8 @@
 """The ensembles of the paper's named swimmers, read for the book's Results chapter.
 
 The runs (``figures/data/ensemble/CODE_pK``, σ written s; each from a clean clone, its commit in
-its provenance; made by ``bash dev/swimming/ensemble.sh OUT 8 1e-9 VLWs 000S`` (and ``VL00 VLW0``,
-the paper's comparison of the power coefficient) and compacted by
+its provenance; made by ``bash dev/swimming/ensemble.sh OUT 8 1e-9 VLWs 000S``, then ``VL00 VLW0`` and ``VLWS 0LWs``
+(the codes of the paper's other comparisons between two swimmers) and compacted by
 ``python dev/swimming/compact_study.py --out figures/data/ensemble --name "{code}_p{seed}" RUN …``):
 the paper profile (512 × 216 cells, Δt = 1e-4 s, 10 s) with only ``numerics.perturb_nodes_h`` =
 1e-9 and ``numerics.perturb_seed`` = K added, K = 1, 2, …: every node displaced at t = 0 by a

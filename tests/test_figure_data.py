@@ -658,9 +658,10 @@ def test_ensemble_members_start_alike_and_come_apart():
     study's run to 1e-3 L/s (a billionth of a cell changes nothing yet, and nor do the other
     solver and CPU of the study's run); and by the end each member's centre of mass is at least
     1e-3 L from the first member's, some 10⁸ times the displacement at t = 0, the distance having
-    grown exponentially (the chaos has made them separate samples). For a code that swims (the
-    first member covers more than 0.5 L in the 10 s) they are 0.1 L apart by then; a code that
-    barely moves has not covered that much, nor have its members come that far apart."""
+    grown exponentially, and the members' speeds over 6–10 s spread over more than a tenth of
+    their mean (the chaos has made them separate samples). How far apart the members end up
+    depends on the code: a code that barely moves covers less than 0.1 L in the 10 s."""
+    from lampreyib.analysis import analyze
     from lampreyib.reproduction import interval_speeds
     from lampreyib.store import Run
 
@@ -686,10 +687,7 @@ def test_ensemble_members_start_alike_and_come_apart():
             assert r.provenance.get("git_commit") and r.provenance.get("wall_s"), d
             u = interval_speeds(r, every=1.0)[1][0] / r.metadata["length"]
             assert abs(u - u_ref) < 1e-3, (d, u, u_ref)
-        first = Run(members[0][1])
-        com = np.asarray(first["energy"]["com"])
-        swims = np.hypot(*(com[-1] - com[0])) > 0.5 * float(first.metadata["length"])
         for seed, t_small, t_large, rate in _ensemble.apart_times(code):
             assert np.isfinite(t_small) and rate > 0, (code, seed, t_small, rate)
-            if swims:
-                assert np.isfinite(t_large), (code, seed)
+        u = np.array([analyze(d)["U_Ls"] for _, d in members])
+        assert np.ptp(u) > 0.1 * u.mean(), (code, u)
