@@ -351,11 +351,11 @@ class SciPyFFT:
         return placed(shape, offset)
 
     def forward(self, ru, rv):
-        return sfft.rfft2(ru, workers=1), sfft.rfft2(rv, workers=1)
+        return self.forward1(ru), self.forward1(rv)
 
     def inverse(self, uh, vh):
         """Inverse transforms of uh, vh (consumed) as new arrays."""
-        return _irfft2(uh, self.nx), _irfft2(vh, self.nx)
+        return self.inverse1(uh, None), self.inverse1(vh, None)
 
     def forward1(self, r):
         """Transform of one array (the streamfunction form's single forward FFT)."""
@@ -468,36 +468,22 @@ class FFTWTransforms:
     def forward(self, ru, rv):
         """Transforms of ru, rv (aligned (ny, nx) arrays, left intact) into the two internal
         coefficient arrays, which stay valid until the next call."""
-        fx, fy = self._fx, self._fy
-        for r, h in ((ru, self._uh), (rv, self._vh)):
-            fx.update_arrays(r, h)
-            fx.execute()
-            fy.update_arrays(h, h)
-            fy.execute()
-        return self._uh, self._vh
+        return self.forward1(ru, self._uh), self.forward1(rv, self._vh)
 
     def inverse(self, uh, vh):
         """Unnormalised inverse transforms of uh, vh (consumed) as aligned arrays that nothing
         else refers to (:class:`ReusePool`)."""
-        out = []
-        iy, ix = self._iy, self._ix
-        for h, pool in ((uh, self._pool_u), (vh, self._pool_v)):
-            iy.update_arrays(h, h)
-            iy.execute()
-            o = pool.take()
-            ix.update_arrays(h, o)
-            ix.execute()
-            out.append(o)
-        return out[0], out[1]
+        return self.inverse1(uh, self._pool_u.take()), self.inverse1(vh, self._pool_v.take())
 
-    def forward1(self, r):
-        """Transform of one aligned (ny, nx) array (left intact) into the first internal
-        coefficient array, valid until the next call."""
-        self._fx.update_arrays(r, self._uh)
+    def forward1(self, r, h=None):
+        """Transform of one aligned (ny, nx) array (left intact) into `h`, by default the first
+        internal coefficient array; valid until the next call."""
+        h = self._uh if h is None else h
+        self._fx.update_arrays(r, h)
         self._fx.execute()
-        self._fy.update_arrays(self._uh, self._uh)
+        self._fy.update_arrays(h, h)
         self._fy.execute()
-        return self._uh
+        return h
 
     def inverse1(self, h, out):
         """Unnormalised inverse transform of h (consumed) into the aligned array `out`."""
