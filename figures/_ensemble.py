@@ -144,18 +144,18 @@ def study_percentile(results, code, study_root=os.path.join(DATA, "paper")):
     return u, float(np.mean([r["U_Ls"] < u for r in results[code]]))
 
 
-def cot_ratio(results, a="000S", b="VLWσ", metric="CoT"):
-    """metric(a) / metric(b) (by default the cost of transport): (the ratio of the members' means,
-    the smallest and the largest ratio over all pairs of members, the ratio of the members'
-    medians), or None without both codes. C_P goes as U⁻³, so its mean is held by the slowest
-    members and the ratio of the medians says more."""
+def pair_ratio(results, a, b, metric):
+    """metric(a) / metric(b) over the members: {mean, median: the ratio of the members' means and
+    of their medians; min, max: its range over all pairs of members}, or None without both
+    codes. C_P goes as U⁻³, so its mean is held by the slowest members and the ratio of the
+    medians says more."""
     if a not in results or b not in results:
         return None
     ca = np.array([r[metric] for r in results[a]])
     cb = np.array([r[metric] for r in results[b]])
     pairs = ca[:, None] / cb[None, :]
-    return (float(ca.mean() / cb.mean()), float(pairs.min()), float(pairs.max()),
-            float(np.median(ca) / np.median(cb)))
+    return {"mean": float(ca.mean() / cb.mean()), "median": float(np.median(ca) / np.median(cb)),
+            "min": float(pairs.min()), "max": float(pairs.max())}
 
 
 #: how a metric is written in the ratios' table
@@ -166,31 +166,22 @@ def paper_ratios(results):
     """The paper's ratio claims (lampreyib.reproduction.PAPER, kinds "ratio", "pairs_V" and
     "pairs_sigma") for every pair of codes that both have members here: [{key, wording, a, b,
     metric, mean, median, min, max, paper}], mean/median the ratio of the members' means/medians
-    and min/max its range over all pairs of members (cot_ratio). A claim on C_P (the power over
+    and min/max its range over all pairs of members (pair_ratio). A claim on C_P (the power over
     ½ρcU³) comes with a second row for the metabolic power P itself (``P_erg_s``): the paper's
     wording ("reduces the power") reads either way, and C_P's U⁻³ makes it huge for a swimmer
     that barely moves."""
-    from lampreyib.reproduction import PAPER
+    from lampreyib.reproduction import PAPER, claim_pairs
 
     out = []
     for p in PAPER:
-        if p.get("kind") == "ratio":
-            pairs = [tuple(p["codes"])]
-        elif p.get("kind") == "pairs_V":
-            pairs = [(c, "V" + c[1:]) for c in results if c[0] == "0"]
-        elif p.get("kind") == "pairs_sigma":
-            pairs = [(c, c[:3] + "S") for c in results if c[3] == "σ"]
-        else:
-            continue
-        metrics = (p["metric"], "P_erg_s") if p["metric"] == "CP" else (p["metric"],)
-        for (a, b), metric in ((ab, m) for ab in pairs for m in metrics):
-            r = cot_ratio(results, a, b, metric=metric)
+        metrics = (p["metric"], "P_erg_s") if p.get("metric") == "CP" else (p.get("metric"),)
+        for (a, b), metric in ((ab, m) for ab in claim_pairs(p) for m in metrics):
+            r = pair_ratio(results, a, b, metric)
             if r is not None:
                 paper = p.get("paper_text") or (f"{p['paper'][0]:g}–{p['paper'][1]:g}" if isinstance(p["paper"], tuple)
                                                 else f"{p['paper']:g}")
-                out.append({"key": p["key"], "wording": p["wording"], "section": p.get("section"), "a": a, "b": b, "metric": metric,
-                            "label": RATIO_LABELS.get(metric, metric),
-                            "mean": r[0], "median": r[3], "min": r[1], "max": r[2], "paper": paper})
+                out.append({"key": p["key"], "wording": p["wording"], "section": p.get("section"), "a": a, "b": b,
+                            "metric": metric, "label": RATIO_LABELS.get(metric, metric), **r, "paper": paper})
     return out
 
 

@@ -104,6 +104,21 @@ PAPER = [
 ]
 
 
+def claim_pairs(p):
+    """The pairs of codes (a, b) whose ratio metric(a)/metric(b) a claim of :data:`PAPER`
+    compares: for kind "ratio" its two codes; "pairs_V" every pair of the 24 that differs only in
+    the velocity dependence (without, with); "pairs_sigma" every pair that differs only in the
+    series spring (σ, S); [] for the other kinds."""
+    kind = p.get("kind")
+    if kind == "ratio":
+        return [tuple(p["codes"])]
+    if kind == "pairs_V":
+        return [(c, "V" + c[1:]) for c in ALL if c[0] == "0"]
+    if kind == "pairs_sigma":
+        return [(c, c[:3] + "S") for c in ALL if c[3] == "σ"]
+    return []
+
+
 run_path = code_dir   # the run folder of a code under the data root (lampreyib.store)
 
 
@@ -208,12 +223,7 @@ def table(root=None, results=None):
                 ours = float(results[a][p["metric"]] / results[b][p["metric"]])
                 note = f"{p['metric']}({a}) = {_fmt(results[a][p['metric']])}, {p['metric']}({b}) = {_fmt(results[b][p['metric']])}"
         elif kind in ("pairs_V", "pairs_sigma"):
-            pairs = []
-            for c in ALL:
-                if kind == "pairs_V" and c[0] == "0":
-                    pairs.append((c, "V" + c[1:]))
-                if kind == "pairs_sigma" and c[3] == "σ":
-                    pairs.append((c, c[:3] + "S"))
+            pairs = claim_pairs(p)
             got = [(a, b) for a, b in pairs if a in have and b in have]
             if not got:
                 note = f"no pair of stored runs ({len(pairs)} possible)"
