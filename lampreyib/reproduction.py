@@ -235,9 +235,14 @@ def table(root=None, results=None):
             if not have:
                 note = "no stored runs"
             else:
-                ours = max(have, key=lambda c: results[c][p["metric"]])
-                note = (f"{p['metric']} = {_fmt(results[ours][p['metric']])}; "
-                        f"{len(have)} of {len(ALL)} codes stored")
+                # in the paper's order of the codes, so that a tie (000S, 000σ and 0000 are one
+                # swimmer under the model's equations) gives the same answer in every process
+                ordered = [c for c in ALL if c in have]
+                ours = max(ordered, key=lambda c: results[c][p["metric"]])
+                ties = [c for c in ordered if results[c][p["metric"]] == results[ours][p["metric"]]]
+                note = (f"{p['metric']} = {_fmt(results[ours][p['metric']])}"
+                        + (f" (tied: {' = '.join(ties)})" if len(ties) > 1 else "")
+                        + f"; {len(have)} of {len(ALL)} codes stored")
                 if len(have) < len(ALL):
                     note += " (the maximum of those present only)"
         elif kind == "lead":
