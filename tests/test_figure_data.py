@@ -205,10 +205,10 @@ SIDE_STUDIES = {
     "filament": {("numerics", "spine_bending_c"), ("numerics", "filament_smooth_h")},
     "filament_sigma": {("numerics", "spine_bending_c"), ("numerics", "filament_smooth_h"), ("t_end",), ("fluid", "nx"),
                        ("numerics", "dt")},
-    # the ensemble of VLWσ and 000S (figures/_ensemble.py): the paper profile with the nodes
+    # the ensembles of six codes (figures/_ensemble.py): the paper profile with the nodes
     # displaced at t = 0 by 1e-9 h, one seed per member
     "ensemble": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed")},
-    # the same ensemble of VLWσ with half the time step
+    # the same ensembles of VLWσ and 000S with half the time step
     "ensemble_dt5e-05": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed"),
                          ("numerics", "dt")},
 }
