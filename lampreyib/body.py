@@ -879,6 +879,18 @@ class SpineBending:
         return kron(full, identity(2), format="csr")
 
 
+def cross_section_pairs(body):
+    """(side, spine): every side node's index and that of the spine node of its cross-section
+    (left and right node i sit beside spine node 2i), for
+    :class:`lampreyib.ibsolver.WidthCoupling`."""
+    side = np.concatenate([body.left, body.right])
+    spine = np.concatenate([body.midline[::2], body.midline[::2]])
+    if spine.size != side.size:
+        raise LampreyError(f"the body's sides have {body.left.size} and {body.right.size} nodes; "
+                           f"expected {body.midline[::2].size} each, one beside every other spine node")
+    return side, spine
+
+
 def filament_filter(body, sigma, ends="taper"):
     """The sparse (N × N) matrix W of a Gaussian smoothing along each of the body's three
     filaments (spine, left side, right side), for ``IBIntegrator(node_filter=W)``; ``sigma``:

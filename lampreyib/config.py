@@ -95,6 +95,15 @@ class NumericsConfig:
     #: swim faster (the book's Results, "The nodes' forces smoothed along the body"). Left out of
     #: the written configuration at 0.
     filament_smooth_h: float = field(default=0.0, metadata={"omit_default": True})
+    #: the fraction c of the body's width at which the fluid sees it (lampreyib.ibsolver.
+    #: WidthCoupling; 1: the body as it is, every run before it). Each side node is spread and
+    #: interpolated at c of its distance from its spine node, with the forces and velocities
+    #: mapped so that the net force, torque, each cross-section's force moment and the power
+    #: into the fluid are the nodes' own. The links and muscles act at the true positions. On
+    #: the study's L/68 the width is 0.5-5.4 h, and the prescribed paper wave swims at a third of
+    #: its speed as a line (dev/swimming/README.md, twenty-third round). Left out of the written
+    #: configuration at 1.
+    coupling_width: float = field(default=1.0, metadata={"omit_default": True})
     #: amplitude, in grid spacings h, of a random displacement of every node at t = 0 (each
     #: coordinate a Gaussian of this standard deviation; 0: none, every run before it). For
     #: ensembles: the coupled runs are chaotic, so a change in the last bits (another FFT library,
@@ -193,6 +202,13 @@ class SwimmerConfig:
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h",
                                                                     "lateral_spacing_c", "spine_bending_c", "filament_smooth_h",
                                                                     "perturb_nodes_h", "perturb_seed"))
+        cw = self.numerics.coupling_width
+        if not (0.0 < cw <= 1.0):
+            raise LampreyError(f"configuration numerics.coupling_width = {cw!r}; expected a number in (0, 1] "
+                               f"(1: the body as it is)")
+        if cw != 1.0 and self.numerics.filament_smooth_h > 0:
+            raise LampreyError("configuration: numerics.coupling_width and numerics.filament_smooth_h cannot "
+                               "both be set")
         ps = self.numerics.perturb_seed
         if isinstance(ps, bool) or not isinstance(ps, int):
             raise LampreyError(f"configuration numerics.perturb_seed = {ps!r}; expected an integer ≥ 0")

@@ -117,6 +117,67 @@ class NodeFilter:
         p, e, R2 = self._terms(X)
         return np.ascontiguousarray(self.WT @ U - e * (float(np.sum(p * U)) / R2))
 
+    def positions(self, X):
+        """Where the delta function sees the nodes: at the nodes themselves."""
+        return X
+
+
+class WidthCoupling:
+    r"""The fluid sees the body at a fraction c of its width: each side node k, paired with the
+    spine node m(k) of its cross-section, is spread and interpolated at
+    X̃_k = X_m + c (X_k − X_m), the spine nodes at their own positions. This is a fixed linear map
+    X̃ = A X, and the forces and velocities are its exact adjoint pair: the grid receives
+    F̃ = A⁻ᵀ F (F̃_k = F_k / c on the side node, −(1/c − 1) F_k added on its spine node) and the
+    nodes move with U = A⁻¹ Ũ (U_k = Ũ_m + (Ũ_k − Ũ_m) / c), Ũ the velocity interpolated at X̃.
+    Hence, exactly:
+
+    * Σ F̃ = Σ F and Σ X̃ × F̃ = Σ X × F (the fluid receives the nodes' net force and torque, so a
+      free swimmer stays free) and each cross-section's force moment about its spine node;
+    * Σ F̃ · Ũ = Σ F · U (the power into the fluid is the nodes' own);
+    * a uniform flow and a rigid rotation of the fluid move every node with them.
+
+    c = 1 is the body as it is (A = I). The structure's mechanics (links, muscles) do not change:
+    only what the fluid sees of the width. ``side``, ``spine``: the side nodes' indices and those
+    of their spine nodes (:func:`lampreyib.body.cross_section_pairs`); ``c``: the fraction, in
+    (0, 1]."""
+
+    def __init__(self, side, spine, c):
+        c = float(c)
+        if not (0.0 < c <= 1.0):
+            raise LampreyError(f"the coupling width fraction must be in (0, 1], got {c!r}")
+        self.side = np.asarray(side, dtype=np.int64)
+        self.spine = np.asarray(spine, dtype=np.int64)
+        if self.side.shape != self.spine.shape or self.side.ndim != 1:
+            raise LampreyError("side and spine must be equal-length 1-D index arrays")
+        if np.intersect1d(self.side, self.spine).size or np.unique(self.side).size != self.side.size:
+            raise LampreyError("each side node must appear once, and no side node may be a spine node")
+        self.c = c
+
+    def positions(self, X):
+        """X̃ = A X."""
+        if self.c == 1.0:
+            return X
+        P = np.array(X, dtype=np.float64, copy=True)
+        P[self.side] = X[self.spine] + self.c * (X[self.side] - X[self.spine])
+        return P
+
+    def forces(self, F, X=None):
+        """F̃ = A⁻ᵀ F (X unused: the map is fixed)."""
+        if self.c == 1.0:
+            return F
+        G = np.array(F, dtype=np.float64, copy=True)
+        G[self.side] = F[self.side] / self.c
+        np.add.at(G, self.spine, -(1.0 / self.c - 1.0) * F[self.side])
+        return G
+
+    def velocities(self, U, X=None):
+        """U = A⁻¹ Ũ (X unused)."""
+        if self.c == 1.0:
+            return U
+        V = np.array(U, dtype=np.float64, copy=True)
+        V[self.side] = U[self.spine] + (U[self.side] - U[self.spine]) / self.c
+        return V
+
 
 class IBIntegrator:
     """Advance a fluid and an immersed structure together.
@@ -161,7 +222,7 @@ class IBIntegrator:
             raise LampreyError(f"backend must be None, 'cython' or 'numpy', got {backend!r}")
         self.backend = backend
         # M: the nodes' forces reach the grid as M F and the nodes move with Mᵀ J u (NodeFilter)
-        if node_filter is not None and not isinstance(node_filter, NodeFilter):
+        if node_filter is not None and not hasattr(node_filter, "positions"):
             node_filter = NodeFilter(node_filter)
         self.node_filter = node_filter
         # compiled kernels called directly on the integrator's own arrays (validated once
@@ -233,6 +294,7 @@ class IBIntegrator:
         g = self.grid
         h = g.h
         u0, v0 = fl.u, fl.v
+        nf = self.node_filter
         have_nodes = self.n_nodes > 0
         t_start, step_start = fl.t, fl.nstep
         ru, rv, umax, vmax = fl.begin_step(dt)
@@ -253,7 +315,8 @@ class IBIntegrator:
                     U0 = np.empty_like(self.X)
                     Xh = np.empty_like(self.X)
                     idx, w = self._st[0]
-                    ib._ib.mac_stencil(self.X, h, self._kcode, g.ny, g.nx, idx, w)
+                    ib._ib.mac_stencil(self.X if nf is None else nf.positions(self.X), h, self._kcode, g.ny, g.nx,
+                                       idx, w)
                     ib._ib.interp_mac_stencil(idx, w, u0, v0, U0, self._kcode)
                     if self.node_filter is not None:
                         U0 = self.node_filter.velocities(U0, self.X)
@@ -261,7 +324,8 @@ class IBIntegrator:
                     if not ib._ib.axpy_finite(self.X, U0, 0.5 * dt, Xh):
                         raise LampreyError("the interpolated node velocity is not finite")
                 else:
-                    U0 = ib.interp_mac(u0, v0, self.X, h, kind=self.kind, backend=self.backend)
+                    U0 = ib.interp_mac(u0, v0, self.X if nf is None else nf.positions(self.X), h, kind=self.kind,
+                                       backend=self.backend)
                     if self.node_filter is not None:
                         U0 = self.node_filter.velocities(U0, self.X)
                     Xh = self.X + (0.5 * dt) * U0
@@ -271,16 +335,17 @@ class IBIntegrator:
                 else:
                     F = self._structure_forces(Xh)
                 # spread F/ρ straight into the right-hand side (force density / ρ)
-                Fs = F if self.node_filter is None else self.node_filter.forces(F, Xh)
+                Fs = F if nf is None else nf.forces(F, Xh)
+                Xh_d = Xh if nf is None else nf.positions(Xh)   # where the delta function sees X^{n+1/2}
                 Fs = Fs * (1.0 / fl.rho) if fl.rho != 1.0 else Fs
                 if self._fast and Fs.shape == Xh.shape:
                     if not ib._ib.all_finite(Fs):
                         raise LampreyError("the structure forces are not finite")
                     idx, w = self._st[1]
-                    ib._ib.mac_stencil(Xh, h, self._kcode, g.ny, g.nx, idx, w)
+                    ib._ib.mac_stencil(Xh_d, h, self._kcode, g.ny, g.nx, idx, w)
                     ib._ib.spread_mac_stencil(idx, w, Fs, ru, rv, h, self._kcode)
                 else:
-                    ib.spread_mac(Xh, Fs, g.shape, h, out_u=ru, out_v=rv, kind=self.kind, backend=self.backend)
+                    ib.spread_mac(Xh_d, Fs, g.shape, h, out_u=ru, out_v=rv, kind=self.kind, backend=self.backend)
             if self.body_force is not None:
                 self._fu.fill(0.0)
                 self._fv.fill(0.0)
@@ -303,7 +368,7 @@ class IBIntegrator:
                 ib._ib.interp_mac_avg_stencil(idx, w, u0, v0, fl.u, fl.v, Uh, self._kcode)
             else:
                 try:
-                    Uh = ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh, h, kind=self.kind, backend=self.backend)
+                    Uh = ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh_d, h, kind=self.kind, backend=self.backend)
                 except LampreyError as exc:
                     self._fail(dt, f"non-finite fluid velocity ({exc})", np.nan, self._dt_hint())
             if self.node_filter is not None:
@@ -398,6 +463,7 @@ def _jps_operator(grid, X, K, kind, node_filter=None):
     h = grid.h
     N = X.shape[0]
     shape = grid.shape
+    Xd = X if node_filter is None else node_filter.positions(X)   # where the delta function sees the nodes
 
     def matvec(x):
         x = np.asarray(x).ravel()
@@ -406,13 +472,13 @@ def _jps_operator(grid, X, K, kind, node_filter=None):
         F = (K @ x).reshape(N, 2)
         if node_filter is not None:
             F = node_filter.forces(F, X)
-        fu, fv = ib.spread_mac(X, F, shape, h, kind=kind)
+        fu, fv = ib.spread_mac(Xd, F, shape, h, kind=kind)
         uh = sfft.rfft2(fu, workers=1)
         vh = sfft.rfft2(fv, workers=1)
         uh, vh = spectral_solve_numpy(uh, vh, grid.ax, grid.ay, 1.0, 0.0)
         pu = sfft.irfft2(uh, s=shape, workers=1)
         pv = sfft.irfft2(vh, s=shape, workers=1)
-        U = ib.interp_mac(pu, pv, X, h, kind=kind)
+        U = ib.interp_mac(pu, pv, Xd, h, kind=kind)
         return (U if node_filter is None else node_filter.velocities(U, X)).ravel()
 
     return spla.LinearOperator((2 * N, 2 * N), matvec=matvec, dtype=float)
@@ -431,7 +497,7 @@ def stiffness_dt_limit(grid, structure, X=None, rho=1.0, kind="peskin4", tol=1e-
         K = (K + extra_K).tocsr()
     if K.nnz == 0 or not np.any(K.data):
         return np.inf, 0.0
-    if node_filter is not None and not isinstance(node_filter, NodeFilter):
+    if node_filter is not None and not hasattr(node_filter, "positions"):
         node_filter = NodeFilter(node_filter)
     op = _jps_operator(grid, X, K, kind, node_filter)
     n = op.shape[0]

@@ -27,12 +27,12 @@ import numpy as np
 from scipy.fft import next_fast_len
 
 from . import activation as act
-from .body import BodyConfig, SpacingRegulariser, SpineBending, build_body, filament_filter
+from .body import BodyConfig, SpacingRegulariser, SpineBending, build_body, cross_section_pairs, filament_filter
 from .codes import parse_code
 from .config import SwimmerConfig
 from .errors import LampreyError
 from .fluid import FluidSolver, Grid
-from .ibsolver import IBIntegrator, damped_dt_limit, stiffness_dt_limit
+from .ibsolver import IBIntegrator, WidthCoupling, damped_dt_limit, stiffness_dt_limit
 from .muscle import TABLE1
 
 
@@ -120,6 +120,9 @@ class Swimmer:
         if not (sig_f >= 0 and np.isfinite(sig_f)):
             raise LampreyError(f"numerics.filament_smooth_h = {sig_f!r} must be ≥ 0 and finite")
         self.node_filter = filament_filter(b, sig_f * h) if sig_f > 0 else None
+        cw = float(config.numerics.coupling_width)
+        if cw != 1.0:
+            self.node_filter = WidthCoupling(*cross_section_pairs(b), cw)
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
                                max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain,
                                node_filter=self.node_filter)

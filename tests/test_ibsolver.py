@@ -273,3 +273,75 @@ def test_node_filter_keeps_rigid_motions_net_force_torque_and_power(backend):
     assert np.abs(mom - 2 * dt * F.sum(axis=0)).max() < 1e-9 * np.abs(F).sum() * dt
     with pytest.raises(LampreyError, match="columns must sum to one"):
         NodeFilter(W.T)
+
+
+@pytest.mark.parametrize("backend", [None, "numpy"])
+def test_width_coupling_is_an_exact_adjoint_pair_that_keeps_force_torque_power_and_rigid_motions(backend):
+    """numerics.coupling_width = c: the fluid sees each side node at X̃_k = X_m + c (X_k − X_m)
+    (lampreyib.ibsolver.WidthCoupling on lampreyib.body.cross_section_pairs). With c = 0.3 on a
+    curved body:
+    (1) the grid's forces F̃ = A⁻ᵀ F have the nodes' net force and torque about the origin and
+        the nodes' power Σ F · A⁻¹ Ũ = Σ F̃ · Ũ for any Ũ, to round-off;
+    (2) a uniform flow and a rigid rotation of the fluid carry every node with them exactly;
+    (3) over a coupled step, the fluid's momentum grows by Σ F per unit time and the power
+        Σ F · U the nodes' forces do equals the grid's h² Σ f · ½(uⁿ + uⁿ⁺¹), to round-off;
+    (4) the side nodes are seen at c of their distance from the spine; c = 1 changes nothing;
+        c outside (0, 1] is refused."""
+    from lampreyib import ib
+    from lampreyib.body import build_body, cross_section_pairs
+    from lampreyib.ibsolver import WidthCoupling
+
+    body = build_body()
+    L = body.length
+    g = Grid(128, 64, 2.0 * L / 128)
+    X = body.structure.X.copy()
+    X[:, 0] += 0.5 * L
+    X[:, 1] += 0.5 * g.Ly
+    X[:, 1] += 0.1 * L * np.sin(2 * np.pi * (X[:, 0] - X[:, 0].min()) / (0.8 * L))
+    side, spine = cross_section_pairs(body)
+    assert side.size == 2 * (body.midline.size // 2 + 1)
+    assert np.abs(body.structure.X[side, 0] - body.structure.X[spine, 0]).max() < 1e-12   # the same cross-section
+    c = 0.3
+    A = WidthCoupling(side, spine, c)
+    P = A.positions(X)
+    assert np.array_equal(P[body.midline], X[body.midline])
+    assert np.abs((P[side] - X[spine]) - c * (X[side] - X[spine])).max() < 1e-12
+    rng = np.random.default_rng(5)
+    F = rng.standard_normal(X.shape) * 10.0
+    Ut = rng.standard_normal(X.shape)
+    G = A.forces(F)
+
+    def torque(P, F):
+        return np.sum(P[:, 0] * F[:, 1] - P[:, 1] * F[:, 0])
+
+    scale = np.abs(F).sum() / c
+    assert np.abs(G.sum(axis=0) - F.sum(axis=0)).max() < 1e-12 * scale
+    assert abs(torque(P, G) - torque(X, F)) < 1e-12 * scale * np.abs(X).max()
+    assert abs(np.sum(G * Ut) - np.sum(F * A.velocities(Ut))) < 1e-12 * scale * np.abs(Ut).max()
+    assert np.abs(G - F).max() > 1.0   # the map acts
+    x0 = np.array([0.5 * g.Lx, 0.5 * g.Ly])
+    xu, yu = g.coords("u")
+    xv, yv = g.coords("v")
+    for u, v, vel in ((np.full(g.shape, 1.5), np.full(g.shape, -0.5), lambda Q: np.broadcast_to([1.5, -0.5], Q.shape)),
+                      (-0.3 * (yu - x0[1]), 0.3 * (xv - x0[0]),
+                       lambda Q: 0.3 * np.column_stack((-(Q[:, 1] - x0[1]), Q[:, 0] - x0[0])))):
+        U_j = ib.interp_mac(u, v, P, g.h)
+        assert np.abs(A.velocities(U_j) - vel(X)).max() < 1e-12
+    cyt = "numpy" if backend == "numpy" else "cython"
+    dt = 1e-4
+    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=cyt)
+    it = IBIntegrator(fl, X=X, force_fn=lambda t, X, V: F, node_filter=A, backend=backend)
+    it.step(dt)
+    u0, v0 = fl.u.copy(), fl.v.copy()
+    it.step(dt)
+    fu, fv = ib.spread_mac(A.positions(it.X_half), A.forces(F), g.shape, g.h, kind="peskin4")
+    grid_power = g.h ** 2 * (np.sum(fu * 0.5 * (u0 + fl.u)) + np.sum(fv * 0.5 * (v0 + fl.v)))
+    node_power = float(np.sum(F * it.U))
+    assert abs(node_power - grid_power) < 1e-10 * scale * np.abs(it.U).max()
+    mom = g.h ** 2 * np.array([fl.u.sum(), fl.v.sum()])
+    assert np.abs(mom - 2 * dt * F.sum(axis=0)).max() < 1e-9 * scale * dt
+    one = WidthCoupling(side, spine, 1.0)
+    assert one.positions(X) is X and one.forces(F) is F and one.velocities(Ut) is Ut
+    for bad in (0.0, -0.5, 1.5, float("nan")):
+        with pytest.raises(LampreyError, match="coupling width"):
+            WidthCoupling(side, spine, bad)

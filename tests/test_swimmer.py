@@ -87,6 +87,44 @@ def test_filament_smoothing_leaves_the_fluid_zero_net_force_and_torque():
         Swimmer(cfg)
 
 
+def test_coupling_width_keeps_the_fluid_free_of_net_force_and_torque():
+    """numerics.coupling_width = 0.5: the fluid sees the sides at half their distance from the
+    spine (lampreyib.ibsolver.WidthCoupling), and what it receives of the swimmer's internal
+    forces still sums to zero force and zero torque at every step, while it differs from F;
+    the key is written only when set; bad values, and the key together with the filament
+    smoothing, are refused."""
+    import dataclasses
+
+    from lampreyib.config import SwimmerConfig
+
+    cfg = small()
+    assert "coupling_width" not in cfg.to_dict()["numerics"]
+    cfg.numerics.coupling_width = 0.5
+    assert cfg.to_dict()["numerics"]["coupling_width"] == 0.5
+    assert SwimmerConfig.from_dict(cfg.to_dict()).numerics.coupling_width == 0.5
+    sw = Swimmer(cfg)
+    A = sw.ib.node_filter
+    assert A is not None and A.c == 0.5
+    seen = stepped_forces(sw, 800)
+    assert max(sw.force) > 0
+    changed = 0.0
+    for X, F in seen:
+        G = A.forces(F)
+        P = A.positions(X)
+        scale = np.abs(G).sum()
+        assert np.all(np.abs(G.sum(axis=0)) <= 1e-12 * scale)
+        assert abs(np.sum(P[:, 0] * G[:, 1] - P[:, 1] * G[:, 0])) <= 1e-12 * scale * np.abs(X).max()
+        changed = max(changed, np.abs(G - F).sum() / scale)
+    assert changed > 0.1
+    for bad in (0.0, 1.2, -1.0):
+        cfg.numerics = dataclasses.replace(cfg.numerics, coupling_width=bad)
+        with pytest.raises(LampreyError, match="coupling_width"):
+            cfg.validate()
+    cfg.numerics = dataclasses.replace(cfg.numerics, coupling_width=0.5, filament_smooth_h=0.5)
+    with pytest.raises(LampreyError, match="cannot both be set"):
+        cfg.validate()
+
+
 def test_ensemble_perturbation_displaces_the_nodes_as_configured():
     """numerics.perturb_nodes_h = ε, perturb_seed = k: at t = 0 every node coordinate is off the
     straight body by a Gaussian of standard deviation ε h (the sample's within 10 % over 2 × 1283

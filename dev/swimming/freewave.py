@@ -8,7 +8,8 @@ window (lampreyib.analysis.envelope), times ENVSCALE (AMP_L and H0
 are then unused); SHAPE=RUN prescribes that run's recorded midline shape instead, its tangent angle along the
 body frame by frame (linear in time between the stored frames, from t = 0), and its length (the spine's compression), with its orientation left to the
 tethers' rigid fit (AMP_L, LAMBDA_L and H0 unused); SHAPE_NODES=FILE (dev/swimming/extract_nodes.py) prescribes
-every node's recorded motion, sides and spine, frame by frame; FILAMENT_SMOOTH=C smooths along each filament
+every node's recorded motion, sides and spine, frame by frame; WIDTH=C puts the sides at C times their distance
+from the spine (0: a line); FILAMENT_SMOOTH=C smooths along each filament
 between the nodes and the delta function, as the swimmer's numerics.filament_smooth_h = C)
 Midline tangent angle theta(s, t) = atan(dy/ds) of y = A(s) sin(2 pi (s/lam - t/T)),
 A(s) = AMP (H0 + (1 − H0) s/L), by default H0 = 0.03125/1.03125 (a standard 2D anguilliform envelope), integrated along
@@ -40,7 +41,10 @@ X0 = b.X0.copy()
 nm = 641
 # arclength and signed offset of each node in the straight body (head at x = min, faces -x)
 xh = X0[:, 0].min(); ym = X0[:nm, 1].mean()
-s_n = X0[:, 0] - xh; off = X0[:, 1] - ym
+# WIDTH=C: the sides at C times their distance from the spine (0: every node on the midline, a line), as the
+# fluid sees the swimmer with numerics.coupling_width = C (lampreyib.ibsolver.WidthCoupling); default 1
+WIDTH = float(os.environ.get("WIDTH", "1"))
+s_n = X0[:, 0] - xh; off = WIDTH * (X0[:, 1] - ym)
 sg = np.linspace(0, L, 4001)
 
 def run_dir(p):
@@ -207,6 +211,7 @@ hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_
                   **({"kernel": kernel} if kernel != "peskin4" else {}),
                   **({"dt_fraction": DTFRAC} if DTFRAC != 0.5 else {}),
                   **({"filament_smooth_h": FSMOOTH} if FSMOOTH > 0 else {}),
+                  **({"width_scale": WIDTH} if WIDTH != 1 else {}),
                   **({"envelope_from": ENVELOPE, "envelope_scale": ENVSCALE, "envelope_s": env_s.tolist(),
                       "envelope_half_L": env_half.tolist()} if ENVELOPE else {}),
                   **({"shape_from": SHAPE, "shape_frames": int(shape_t.size),
