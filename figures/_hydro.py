@@ -71,13 +71,15 @@ def changes(rec):
     0.01 P), 'kappa' (an advection scheme other than κ = 1/3) and 'kernel' (a regularized delta
     other than peskin4) and 'envelope' (a stored run's measured amplitude envelope, freewave.py's
     ENVELOPE, in place of the linear one) and 'shape' (a stored run's recorded midline shape,
-    freewave.py's SHAPE), empty for a default run."""
+    freewave.py's SHAPE) and 'width' (the sides at a fraction of their distance from the spine,
+    freewave.py's WIDTH), empty for a default run."""
     c = rec["config"]
     return tuple(k for k, off in (("mu", abs(c["mu"] - 0.01) > 1e-12),
                                   ("kappa", abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9),
                                   ("kernel", c.get("kernel", "peskin4") != "peskin4"),
                                   ("envelope", "envelope_from" in c),
-                                  ("shape", "shape_from" in c or "shape_nodes_from" in c)) if off)
+                                  ("shape", "shape_from" in c or "shape_nodes_from" in c),
+                                  ("width", c.get("width_scale", 1.0) != 1.0)) if off)
 
 
 def label(rec):
@@ -87,7 +89,9 @@ def label(rec):
              "envelope": lambda: f"{envelope_name(c)}'s envelope" + (f" × {c['envelope_scale']:g}"
                                                                      if c.get("envelope_scale", 1) != 1 else ""),
              "shape": lambda: (f"the recorded midline of {envelope_name(c, 'shape_from')}" if "shape_from" in c else
-                               f"the recorded body of {nodes_name(c)}, every node")}
+                               f"the recorded body of {nodes_name(c)}, every node"),
+             "width": lambda: ("every node on the midline (a line)" if c["width_scale"] == 0 else
+                               f"the sides at {c['width_scale']:g} of their distance from the spine")}
     extra = [words[k]() for k in changes(rec)]
     return f"h = L/{c['L_cm'] / c['h_cm']:.0f}" + (", " + ", ".join(extra) if extra else "")
 

@@ -205,6 +205,16 @@ SIDE_STUDIES = {
     "filament": {("numerics", "spine_bending_c"), ("numerics", "filament_smooth_h")},
     "filament_sigma": {("numerics", "spine_bending_c"), ("numerics", "filament_smooth_h"), ("t_end",), ("fluid", "nx"),
                        ("numerics", "dt")},
+    # the paper profile with the fluid seeing the body at a fraction of its width
+    # (numerics.coupling_width; dev/swimming/README.md, twenty-third round)
+    "width": {("numerics", "spine_bending_c"), ("numerics", "coupling_width")},
+    # and ensembles of two codes so (the nodes displaced at t = 0 by 1e-9 h, one seed per member)
+    "width_ens": {("numerics", "spine_bending_c"), ("numerics", "coupling_width"), ("numerics", "perturb_nodes_h"),
+                  ("numerics", "perturb_seed")},
+    # 3-s runs of VLWσ with the coupling width and the time step, the muscles' rate filter or the
+    # link damping changed
+    "width_short": {("numerics", "spine_bending_c"), ("numerics", "coupling_width"), ("t_end",), ("numerics", "dt"),
+                    ("numerics", "muscle_rate_filter_s"), ("numerics", "link_damping_s")},
     # the ensembles of six codes (figures/_ensemble.py): the paper profile with the nodes
     # displaced at t = 0 by 1e-9 h, one seed per member
     "ensemble": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed")},
