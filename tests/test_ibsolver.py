@@ -202,6 +202,20 @@ def test_safe_dt_takes_the_link_damping():
     assert damped_dt_limit(dtc, dtc) == pytest.approx((np.sqrt(2) - 1) * dtc, rel=1e-12)
 
 
+def _curved_body():
+    """(body, grid, X): the reference body on a 2 L × 1 L grid, bent into a wave of 0.1 L."""
+    from lampreyib.body import build_body
+
+    body = build_body()
+    L = body.length
+    g = Grid(128, 64, 2.0 * L / 128)
+    X = body.structure.X.copy()
+    X[:, 0] += 0.5 * L
+    X[:, 1] += 0.5 * g.Ly
+    X[:, 1] += 0.1 * L * np.sin(2 * np.pi * (X[:, 0] - X[:, 0].min()) / (0.8 * L))
+    return body, g, X
+
+
 @pytest.mark.parametrize("backend", [None, "numpy"])
 def test_node_filter_keeps_rigid_motions_net_force_torque_and_power(backend):
     """With the body's filament filter (a W whose columns sum to one but whose rows near the
@@ -214,17 +228,10 @@ def test_node_filter_keeps_rigid_motions_net_force_torque_and_power(backend):
         h² Σ f · ½(uⁿ + uⁿ⁺¹) with f = S(M F), to round-off;
     (4) the fluid's momentum grows by Σ F per unit time."""
     from lampreyib import ib
-    from lampreyib.body import build_body, filament_filter
+    from lampreyib.body import filament_filter
     from lampreyib.ibsolver import NodeFilter
 
-    body = build_body()
-    L = body.length
-    g = Grid(128, 64, 2.0 * L / 128)
-    X = body.structure.X.copy()
-    X[:, 0] += 0.5 * L
-    X[:, 1] += 0.5 * g.Ly
-    # a curved body, so that Wᵀ X ≠ X
-    X[:, 1] += 0.1 * L * np.sin(2 * np.pi * (X[:, 0] - X[:, 0].min()) / (0.8 * L))
+    body, g, X = _curved_body()   # curved, so that Wᵀ X ≠ X
     W = filament_filter(body, 2 * g.h)
     rows = np.asarray(W.sum(axis=1)).ravel()
     assert rows.min() < 0.95 and rows.max() > 1.1
@@ -288,16 +295,10 @@ def test_width_coupling_is_an_exact_adjoint_pair_that_keeps_force_torque_power_a
     (4) the side nodes are seen at c of their distance from the spine; c = 1 changes nothing;
         c outside (0, 1] is refused."""
     from lampreyib import ib
-    from lampreyib.body import build_body, cross_section_pairs
+    from lampreyib.body import cross_section_pairs
     from lampreyib.ibsolver import WidthCoupling
 
-    body = build_body()
-    L = body.length
-    g = Grid(128, 64, 2.0 * L / 128)
-    X = body.structure.X.copy()
-    X[:, 0] += 0.5 * L
-    X[:, 1] += 0.5 * g.Ly
-    X[:, 1] += 0.1 * L * np.sin(2 * np.pi * (X[:, 0] - X[:, 0].min()) / (0.8 * L))
+    body, g, X = _curved_body()
     side, spine = cross_section_pairs(body)
     assert side.size == 2 * (body.midline.size // 2 + 1)
     assert np.abs(body.structure.X[side, 0] - body.structure.X[spine, 0]).max() < 1e-12   # the same cross-section
