@@ -74,16 +74,18 @@ def paper_value(metric, code):
     return 2.0 * row["paper"] if row.get("amplitude") == "half" else row["paper"]
 
 
-def member_results(root=ROOT):
-    """{code: [dict]} for every stored member: seed, path, the analysis over 6–10 s
-    (lampreyib.analysis.analyze), ``turn`` (the largest turn, degrees), ``speeds`` (U over each
-    whole second, L/s) and ``wall_s`` (from the provenance)."""
+def member_results(root=ROOT, codes=None):
+    """{code: [dict]} for every stored member (of ``codes`` only, if given): seed, path, the
+    analysis over 6–10 s (lampreyib.analysis.analyze), ``turn`` (the largest turn, degrees),
+    ``speeds`` (U over each whole second, L/s) and ``wall_s`` (from the provenance)."""
     from lampreyib.analysis import analyze
     from lampreyib.reproduction import interval_speeds, largest_turn
     from lampreyib.store import Run
 
     out = {}
     for code, ms in members(root).items():
+        if codes is not None and code not in codes:
+            continue
         rows = []
         for seed, path in ms:
             run = Run(path)

@@ -346,3 +346,63 @@ def test_width_coupling_is_an_exact_adjoint_pair_that_keeps_force_torque_power_a
     for bad in (0.0, -0.5, 1.5, float("nan")):
         with pytest.raises(LampreyError, match="coupling width"):
             WidthCoupling(side, spine, bad)
+
+
+def _taylor_sheet_speed(nx, mu=10.0, b=0.05, T=2.0, Kt=1e4):
+    """Speed (cm/s, along x) of Taylor's swimming sheet on this solver: a periodic filament
+    y = b sin(k x − ω t) across a λ × λ box (λ = 2 cm, ω = 2π/s, 2 nodes a cell), each node
+    tethered to its point of the sheet, whose frame translates freely (the tethers' net force is
+    zero); measured over the second half of T."""
+    from lampreyib.structure import Structure
+
+    lam = 2.0
+    h = lam / nx
+    g = Grid(nx, nx, h)
+    k, w = 2 * np.pi / lam, 2 * np.pi
+    n = 2 * nx
+    s0 = (np.arange(n) + 0.5) * lam / n
+
+    def shape(t):
+        return np.stack([s0, 0.5 * lam + b * np.sin(k * s0 - w * t)], 1)
+
+    P0 = shape(0.0)
+    st = Structure(P0.copy())
+    st.add_targets(np.arange(n), Kt, P0.copy())
+    dt = min(0.5 * stiffness_dt_limit(g, st, P0)[0], 0.2 * h / (w / k))
+
+    def tethers(t, Xh, U):
+        P = shape(t)
+        P[:, 0] += Xh[:, 0].mean() - P[:, 0].mean()   # the frame follows the nodes along x
+        F = Kt * (P - Xh)
+        F[:, 1] -= F[:, 1].mean()
+        return F
+
+    it = IBIntegrator(FluidSolver(g, mu=mu), None, X=P0, force_fn=tethers)
+    ts, xs = [], []
+    while it.t < T:
+        it.step(dt)
+        ts.append(it.t)
+        xs.append(it.X[:, 0].mean())
+    ts, xs = np.array(ts), np.array(xs)
+    late = ts > 0.5 * T
+    return float(np.polyfit(ts[late], xs[late], 1)[0]), 0.5 * w * k * b * b
+
+
+def test_taylor_swimming_sheet_swims_against_its_wave_at_taylors_speed():
+    """Taylor (1951): an inextensible sheet whose points move only across it, y = b sin(kx − ωt),
+    swims in Stokes flow against its wave at U = ½ ω k b² (1 − (19/16)(kb)² + …). Here kb = 0.157
+    and Re = ωλ²/(2π ν) = 0.4. On 32, 64 and 128 cells a wavelength the IB sheet swims against its
+    wave (−x) at 0.71, 0.81 and 0.87 of ½ωkb² (0.90 on 256; the (kb)² correction makes the limit
+    0.97): the error falls by a factor 0.6–0.75 a halving, about first order, as the regularised
+    delta function's. Asserted: the direction, the ratio rising monotonically within (0.6, 1), and
+    the error shrinking with each halving of h. This is the check that the coupling propels, and in
+    the right direction: the lamprey's prescribed wave on the study's coarser grids swims tail
+    first, and that is the body's width as the grid sees it (dev/swimming/README.md, round 23)."""
+    r = []
+    for nx in (32, 64, 128):
+        U, ut = _taylor_sheet_speed(nx)
+        assert U < 0, (nx, U)
+        r.append(-U / ut)
+    assert 0.6 < r[0] < r[1] < r[2] < 1.0, r
+    err = [0.97 - x for x in r]
+    assert err[1] < 0.8 * err[0] and err[2] < 0.8 * err[1], r
