@@ -215,7 +215,7 @@ SIDE_STUDIES = {
     # link damping changed
     "width_short": {("numerics", "spine_bending_c"), ("numerics", "coupling_width"), ("t_end",), ("numerics", "dt"),
                     ("numerics", "muscle_rate_filter_s"), ("numerics", "link_damping_s")},
-    # the ensembles of six codes (figures/_ensemble.py): the paper profile with the nodes
+    # the ensembles of seven codes (figures/_ensemble.py): the paper profile with the nodes
     # displaced at t = 0 by 1e-9 h, one seed per member
     "ensemble": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed")},
     # the same ensembles of VLWσ and 000S with half the time step
