@@ -102,7 +102,9 @@ class NumericsConfig:
     #: into the fluid are the nodes' own. The links and muscles act at the true positions. On
     #: the study's L/68 the width is 0.5-5.4 h, and the prescribed paper wave swims at a third of
     #: its speed as a line (dev/swimming/README.md, twenty-third round). Left out of the written
-    #: configuration at 1.
+    #: configuration at 1. At 0 the fluid sees the spine alone: each side node moves with its
+    #: spine node and the spine's local rotation, and its force and moment reach the fluid as a
+    #: force and a couple on the spine (lampreyib.ibsolver.SectionCoupling).
     coupling_width: float = field(default=1.0, metadata={"omit_default": True})
     #: amplitude, in grid spacings h, of a random displacement of every node at t = 0 (each
     #: coordinate a Gaussian of this standard deviation; 0: none, every run before it). For
@@ -201,11 +203,11 @@ class SwimmerConfig:
                     continue
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h",
                                                                     "lateral_spacing_c", "spine_bending_c", "filament_smooth_h",
-                                                                    "perturb_nodes_h", "perturb_seed"))
+                                                                    "perturb_nodes_h", "perturb_seed", "coupling_width"))
         cw = self.numerics.coupling_width
-        if not (0.0 < cw <= 1.0):
-            raise LampreyError(f"configuration numerics.coupling_width = {cw!r}; expected a number in (0, 1] "
-                               f"(1: the body as it is)")
+        if not (0.0 <= cw <= 1.0):
+            raise LampreyError(f"configuration numerics.coupling_width = {cw!r}; expected a number in [0, 1] "
+                               f"(1: the body as it is; 0: the spine alone, with rigid sections)")
         if cw != 1.0 and self.numerics.filament_smooth_h > 0:
             raise LampreyError("configuration: numerics.coupling_width and numerics.filament_smooth_h cannot "
                                "both be set")

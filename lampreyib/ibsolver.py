@@ -179,6 +179,63 @@ class WidthCoupling:
         return V
 
 
+class SectionCoupling:
+    r"""The fluid sees the body as a line, its spine, with a force and a couple on each
+    cross-section; the sides move with their section as a rigid body. Each side node k of spine
+    node m moves with U_k = Ũ_m + ω_m perp(X_k − X_m), where Ũ is the velocity interpolated at
+    the spine nodes and ω_m = (Ũ_b − Ũ_a) · n̂ / |d| the spine's own rotation rate there (a, b its
+    neighbours, d = X_b − X_a, n̂ = perp(d)/|d|). Its exact adjoint: the side node's force joins
+    its spine node's, and its moment τ = (X_k − X_m) × F_k becomes the couple ±τ n̂/|d| on a and
+    b. Exactly, then: the grid receives the nodes' net force and torque, the power into the fluid
+    is the nodes' own, and a uniform flow or a rigid rotation carries every node. The sides
+    spread nothing; the width of each section is kept (its sides only turn about the spine).
+    ``side``, ``spine`` as for :class:`WidthCoupling`; ``n_spine``: the number of spine nodes,
+    which are taken to be nodes 0 … n_spine − 1 in order along the body."""
+
+    def __init__(self, side, spine, n_spine):
+        self.side = np.asarray(side, dtype=np.int64)
+        self.spine = np.asarray(spine, dtype=np.int64)
+        n = int(n_spine)
+        if self.side.shape != self.spine.shape or self.side.ndim != 1 or n < 2:
+            raise LampreyError("side and spine must be equal-length 1-D index arrays, with ≥ 2 spine nodes")
+        if self.spine.min() < 0 or self.spine.max() >= n or (self.side < n).any():
+            raise LampreyError("spine indices must be spine nodes (0 … n_spine − 1) and side indices must not")
+        self.a = np.clip(self.spine - 1, 0, n - 1)   # the neighbours that give each section's turn
+        self.b = np.clip(self.spine + 1, 0, n - 1)
+
+    def positions(self, X):
+        """The sides are seen at their spine nodes (they spread no force there)."""
+        P = np.array(X, dtype=np.float64, copy=True)
+        P[self.side] = X[self.spine]
+        return P
+
+    def _frame(self, X):
+        d = X[self.b] - X[self.a]
+        ld = np.sqrt((d * d).sum(axis=1))
+        n = _perp(d) / ld[:, None]
+        r = X[self.side] - X[self.spine]
+        return n, ld, r
+
+    def forces(self, F, X):
+        n, ld, r = self._frame(X)
+        Fs = F[self.side]
+        tau = r[:, 0] * Fs[:, 1] - r[:, 1] * Fs[:, 0]
+        G = np.array(F, dtype=np.float64, copy=True)
+        G[self.side] = 0.0
+        np.add.at(G, self.spine, Fs)
+        c = (tau / ld)[:, None] * n
+        np.add.at(G, self.b, c)
+        np.add.at(G, self.a, -c)
+        return G
+
+    def velocities(self, U, X):
+        n, ld, r = self._frame(X)
+        om = ((U[self.b] - U[self.a]) * n).sum(axis=1) / ld
+        V = np.array(U, dtype=np.float64, copy=True)
+        V[self.side] = U[self.spine] + om[:, None] * _perp(r)
+        return V
+
+
 class IBIntegrator:
     """Advance a fluid and an immersed structure together.
 

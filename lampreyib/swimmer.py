@@ -32,7 +32,7 @@ from .codes import parse_code
 from .config import SwimmerConfig
 from .errors import LampreyError
 from .fluid import FluidSolver, Grid
-from .ibsolver import IBIntegrator, WidthCoupling, damped_dt_limit, stiffness_dt_limit
+from .ibsolver import IBIntegrator, SectionCoupling, WidthCoupling, damped_dt_limit, stiffness_dt_limit
 from .muscle import TABLE1
 
 
@@ -121,7 +121,9 @@ class Swimmer:
             raise LampreyError(f"numerics.filament_smooth_h = {sig_f!r} must be ≥ 0 and finite")
         self.node_filter = filament_filter(b, sig_f * h) if sig_f > 0 else None
         cw = float(config.numerics.coupling_width)
-        if cw != 1.0:
+        if cw == 0.0:   # the fluid sees the spine alone, the sections rigid
+            self.node_filter = SectionCoupling(*cross_section_pairs(b), b.midline.size)
+        elif cw != 1.0:
             self.node_filter = WidthCoupling(*cross_section_pairs(b), cw)
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
                                max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain,

@@ -406,3 +406,59 @@ def test_taylor_swimming_sheet_swims_against_its_wave_at_taylors_speed():
     assert 0.6 < r[0] < r[1] < r[2] < 1.0, r
     err = [0.97 - x for x in r]
     assert err[1] < 0.8 * err[0] and err[2] < 0.8 * err[1], r
+
+
+@pytest.mark.parametrize("backend", [None, "numpy"])
+def test_section_coupling_keeps_force_torque_power_and_rigid_motions(backend):
+    """numerics.coupling_width = 0: the fluid sees the spine alone (lampreyib.ibsolver.
+    SectionCoupling). On a curved body: (1) the grid's forces have the nodes' net force and
+    torque, and Σ F̃ · Ũ = Σ F · U for any Ũ, to round-off; the sides spread nothing;
+    (2) a uniform flow and a rigid rotation carry every node, sides included, exactly;
+    (3) the sides only turn about their spine node: d|X_k − X_m|/dt = 0 for any Ũ;
+    (4) over a coupled step the fluid's momentum grows by Σ F per unit time and the power matches
+    the grid's, to round-off."""
+    from lampreyib import ib
+    from lampreyib.body import cross_section_pairs
+    from lampreyib.ibsolver import SectionCoupling
+
+    body, g, X = _curved_body()
+    side, spine = cross_section_pairs(body)
+    S = SectionCoupling(side, spine, body.midline.size)
+    rng = np.random.default_rng(7)
+    F = rng.standard_normal(X.shape) * 10.0
+    Ut = rng.standard_normal(X.shape)
+    G = S.forces(F, X)
+    P = S.positions(X)
+
+    def torque(P, F):
+        return np.sum(P[:, 0] * F[:, 1] - P[:, 1] * F[:, 0])
+
+    scale = np.abs(G).sum()
+    assert np.all(G[side] == 0.0)
+    assert np.abs(G.sum(axis=0) - F.sum(axis=0)).max() < 1e-12 * scale
+    assert abs(torque(P, G) - torque(X, F)) < 1e-12 * scale * np.abs(X).max()
+    V = S.velocities(Ut, X)
+    assert abs(np.sum(G * Ut) - np.sum(F * V)) < 1e-12 * scale * np.abs(V).max()
+    r = X[side] - X[spine]
+    assert np.abs(np.sum(r * (V[side] - V[spine]), axis=1)).max() < 1e-12 * np.abs(V).max() * np.abs(r).max()
+    x0 = np.array([0.5 * g.Lx, 0.5 * g.Ly])
+    xu, yu = g.coords("u")
+    xv, yv = g.coords("v")
+    for u, v, vel in ((np.full(g.shape, 1.5), np.full(g.shape, -0.5), lambda Q: np.broadcast_to([1.5, -0.5], Q.shape)),
+                      (-0.3 * (yu - x0[1]), 0.3 * (xv - x0[0]),
+                       lambda Q: 0.3 * np.column_stack((-(Q[:, 1] - x0[1]), Q[:, 0] - x0[0])))):
+        U_j = ib.interp_mac(u, v, P, g.h)
+        assert np.abs(S.velocities(U_j, X) - vel(X)).max() < 1e-12
+    cyt = "numpy" if backend == "numpy" else "cython"
+    dt = 1e-4
+    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=cyt)
+    it = IBIntegrator(fl, X=X, force_fn=lambda t, X, V: F, node_filter=S, backend=backend)
+    it.step(dt)
+    u0, v0 = fl.u.copy(), fl.v.copy()
+    it.step(dt)
+    fu, fv = ib.spread_mac(S.positions(it.X_half), S.forces(F, it.X_half), g.shape, g.h, kind="peskin4")
+    grid_power = g.h ** 2 * (np.sum(fu * 0.5 * (u0 + fl.u)) + np.sum(fv * 0.5 * (v0 + fl.v)))
+    node_power = float(np.sum(F * it.U))
+    assert abs(node_power - grid_power) < 1e-10 * scale * np.abs(it.U).max()
+    mom = g.h ** 2 * np.array([fl.u.sum(), fl.v.sum()])
+    assert np.abs(mom - 2 * dt * F.sum(axis=0)).max() < 1e-9 * scale * dt

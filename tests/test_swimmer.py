@@ -92,7 +92,7 @@ def test_coupling_width_keeps_the_fluid_free_of_net_force_and_torque():
     spine (lampreyib.ibsolver.WidthCoupling), and what it receives of the swimmer's internal
     forces still sums to zero force and zero torque at every step, while it differs from F;
     the key is written only when set; bad values, and the key together with the filament
-    smoothing, are refused."""
+    smoothing, are refused; c = 0 couples the spine alone (lampreyib.ibsolver.SectionCoupling)."""
     import dataclasses
 
     from lampreyib.config import SwimmerConfig
@@ -116,13 +116,17 @@ def test_coupling_width_keeps_the_fluid_free_of_net_force_and_torque():
         assert abs(np.sum(P[:, 0] * G[:, 1] - P[:, 1] * G[:, 0])) <= 1e-12 * scale * np.abs(X).max()
         changed = max(changed, np.abs(G - F).sum() / scale)
     assert changed > 0.1
-    for bad in (0.0, 1.2, -1.0):
+    for bad in (1.2, -1.0, -0.1):
         cfg.numerics = dataclasses.replace(cfg.numerics, coupling_width=bad)
         with pytest.raises(LampreyError, match="coupling_width"):
             cfg.validate()
     cfg.numerics = dataclasses.replace(cfg.numerics, coupling_width=0.5, filament_smooth_h=0.5)
     with pytest.raises(LampreyError, match="cannot both be set"):
         cfg.validate()
+    from lampreyib.ibsolver import SectionCoupling
+
+    cfg.numerics = dataclasses.replace(cfg.numerics, coupling_width=0.0, filament_smooth_h=0.0, dt=4e-5)
+    assert isinstance(Swimmer(cfg).ib.node_filter, SectionCoupling)
 
 
 def test_ensemble_perturbation_displaces_the_nodes_as_configured():
