@@ -190,9 +190,11 @@ class SectionCoupling:
     is the nodes' own, and a uniform flow or a rigid rotation carries every node. The sides
     spread nothing; the width of each section is kept (its sides only turn about the spine).
     ``side``, ``spine`` as for :class:`WidthCoupling`; ``n_spine``: the number of spine nodes,
-    which are taken to be nodes 0 … n_spine − 1 in order along the body."""
+    which are taken to be nodes 0 … n_spine − 1 in order along the body; ``reach``: how many spine
+    nodes either side of m the neighbours a and b are (cut at the ends), so that the couple and
+    the turn are spread over about a grid cell rather than between next neighbours."""
 
-    def __init__(self, side, spine, n_spine):
+    def __init__(self, side, spine, n_spine, reach=1):
         self.side = np.asarray(side, dtype=np.int64)
         self.spine = np.asarray(spine, dtype=np.int64)
         n = int(n_spine)
@@ -200,8 +202,11 @@ class SectionCoupling:
             raise LampreyError("side and spine must be equal-length 1-D index arrays, with ≥ 2 spine nodes")
         if self.spine.min() < 0 or self.spine.max() >= n or (self.side < n).any():
             raise LampreyError("spine indices must be spine nodes (0 … n_spine − 1) and side indices must not")
-        self.a = np.clip(self.spine - 1, 0, n - 1)   # the neighbours that give each section's turn
-        self.b = np.clip(self.spine + 1, 0, n - 1)
+        p = int(reach)
+        if p < 1:
+            raise LampreyError(f"reach must be at least 1, got {reach!r}")
+        self.a = np.clip(self.spine - p, 0, n - 1)   # the neighbours that give each section's turn
+        self.b = np.clip(self.spine + p, 0, n - 1)
 
     def positions(self, X):
         """The sides are seen at their spine nodes (they spread no force there)."""

@@ -122,7 +122,9 @@ class Swimmer:
         self.node_filter = filament_filter(b, sig_f * h) if sig_f > 0 else None
         cw = float(config.numerics.coupling_width)
         if cw == 0.0:   # the fluid sees the spine alone, the sections rigid
-            self.node_filter = SectionCoupling(*cross_section_pairs(b), b.midline.size)
+            # the couple and the turn over about a cell of spine either side (reach ≈ h / node spacing)
+            reach = max(1, int(round(h / (0.5 * b.ds))))
+            self.node_filter = SectionCoupling(*cross_section_pairs(b), b.midline.size, reach=reach)
         elif cw != 1.0:
             self.node_filter = WidthCoupling(*cross_section_pairs(b), cw)
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
