@@ -104,7 +104,9 @@ class NumericsConfig:
     #: its speed as a line (dev/swimming/README.md, twenty-third round). Left out of the written
     #: configuration at 1. At 0 the fluid sees the spine alone: each side node moves with its
     #: spine node and the spine's local rotation, and its force and moment reach the fluid as a
-    #: force and a couple on the spine (lampreyib.ibsolver.SectionCoupling).
+    #: force and a couple on the spine (lampreyib.ibsolver.SectionCoupling); its stiff-link limit
+    #: on L/68 is 8.5e-5 s, and there the paper profile's runs went numerically unstable within
+    #: 4 s, with or without velocity dependence (twenty-third round): not for use yet.
     coupling_width: float = field(default=1.0, metadata={"omit_default": True})
     #: amplitude, in grid spacings h, of a random displacement of every node at t = 0 (each
     #: coordinate a Gaussian of this standard deviation; 0: none, every run before it). For

@@ -207,7 +207,8 @@ SIDE_STUDIES = {
                        ("numerics", "dt")},
     # the paper profile with the fluid seeing the body at a fraction of its width
     # (numerics.coupling_width; dev/swimming/README.md, twenty-third round)
-    "width": {("numerics", "spine_bending_c"), ("numerics", "coupling_width")},
+    # (at coupling_width 0, the spine alone, with a smaller time step)
+    "width": {("numerics", "spine_bending_c"), ("numerics", "coupling_width"), ("numerics", "dt")},
     # and ensembles of two codes so (the nodes displaced at t = 0 by 1e-9 h, one seed per member)
     "width_ens": {("numerics", "spine_bending_c"), ("numerics", "coupling_width"), ("numerics", "perturb_nodes_h"),
                   ("numerics", "perturb_seed")},
