@@ -282,6 +282,38 @@ def test_node_filter_keeps_rigid_motions_net_force_torque_and_power(backend):
         NodeFilter(W.T)
 
 
+def _coupling_carries_rigid_motions_and_keeps_power(M, g, X, F, scale, backend):
+    """For a coupling M between the nodes and the delta function (WidthCoupling,
+    SectionCoupling) at positions X: a uniform flow and a rigid rotation of the fluid, interpolated
+    where M says, move every node with them exactly; over two coupled steps with node forces F the
+    power Σ F · U equals the grid's h² Σ f · ½(uⁿ + uⁿ⁺¹) and the fluid's momentum grows by Σ F per
+    unit time, to round-off (relative to ``scale``, the size of the grid's forces)."""
+    from lampreyib import ib
+
+    P = M.positions(X)
+    x0 = np.array([0.5 * g.Lx, 0.5 * g.Ly])
+    xu, yu = g.coords("u")
+    xv, yv = g.coords("v")
+    for u, v, vel in ((np.full(g.shape, 1.5), np.full(g.shape, -0.5), lambda Q: np.broadcast_to([1.5, -0.5], Q.shape)),
+                      (-0.3 * (yu - x0[1]), 0.3 * (xv - x0[0]),
+                       lambda Q: 0.3 * np.column_stack((-(Q[:, 1] - x0[1]), Q[:, 0] - x0[0])))):
+        U_j = ib.interp_mac(u, v, P, g.h)
+        assert np.abs(M.velocities(U_j, X) - vel(X)).max() < 1e-12
+    cyt = "numpy" if backend == "numpy" else "cython"
+    dt = 1e-4
+    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=cyt)
+    it = IBIntegrator(fl, X=X, force_fn=lambda t, X, V: F, node_filter=M, backend=backend)
+    it.step(dt)
+    u0, v0 = fl.u.copy(), fl.v.copy()
+    it.step(dt)
+    fu, fv = ib.spread_mac(M.positions(it.X_half), M.forces(F, it.X_half), g.shape, g.h, kind="peskin4")
+    grid_power = g.h ** 2 * (np.sum(fu * 0.5 * (u0 + fl.u)) + np.sum(fv * 0.5 * (v0 + fl.v)))
+    node_power = float(np.sum(F * it.U))
+    assert abs(node_power - grid_power) < 1e-10 * scale * np.abs(it.U).max()
+    mom = g.h ** 2 * np.array([fl.u.sum(), fl.v.sum()])
+    assert np.abs(mom - 2 * dt * F.sum(axis=0)).max() < 1e-9 * scale * dt
+
+
 @pytest.mark.parametrize("backend", [None, "numpy"])
 def test_width_coupling_is_an_exact_adjoint_pair_that_keeps_force_torque_power_and_rigid_motions(backend):
     """numerics.coupling_width = c: the fluid sees each side node at X̃_k = X_m + c (X_k − X_m)
@@ -294,7 +326,6 @@ def test_width_coupling_is_an_exact_adjoint_pair_that_keeps_force_torque_power_a
         Σ F · U the nodes' forces do equals the grid's h² Σ f · ½(uⁿ + uⁿ⁺¹), to round-off;
     (4) the side nodes are seen at c of their distance from the spine; c = 1 changes nothing;
         c outside (0, 1] is refused."""
-    from lampreyib import ib
     from lampreyib.body import cross_section_pairs
     from lampreyib.ibsolver import WidthCoupling
 
@@ -320,27 +351,7 @@ def test_width_coupling_is_an_exact_adjoint_pair_that_keeps_force_torque_power_a
     assert abs(torque(P, G) - torque(X, F)) < 1e-12 * scale * np.abs(X).max()
     assert abs(np.sum(G * Ut) - np.sum(F * A.velocities(Ut))) < 1e-12 * scale * np.abs(Ut).max()
     assert np.abs(G - F).max() > 1.0   # the map acts
-    x0 = np.array([0.5 * g.Lx, 0.5 * g.Ly])
-    xu, yu = g.coords("u")
-    xv, yv = g.coords("v")
-    for u, v, vel in ((np.full(g.shape, 1.5), np.full(g.shape, -0.5), lambda Q: np.broadcast_to([1.5, -0.5], Q.shape)),
-                      (-0.3 * (yu - x0[1]), 0.3 * (xv - x0[0]),
-                       lambda Q: 0.3 * np.column_stack((-(Q[:, 1] - x0[1]), Q[:, 0] - x0[0])))):
-        U_j = ib.interp_mac(u, v, P, g.h)
-        assert np.abs(A.velocities(U_j) - vel(X)).max() < 1e-12
-    cyt = "numpy" if backend == "numpy" else "cython"
-    dt = 1e-4
-    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=cyt)
-    it = IBIntegrator(fl, X=X, force_fn=lambda t, X, V: F, node_filter=A, backend=backend)
-    it.step(dt)
-    u0, v0 = fl.u.copy(), fl.v.copy()
-    it.step(dt)
-    fu, fv = ib.spread_mac(A.positions(it.X_half), A.forces(F), g.shape, g.h, kind="peskin4")
-    grid_power = g.h ** 2 * (np.sum(fu * 0.5 * (u0 + fl.u)) + np.sum(fv * 0.5 * (v0 + fl.v)))
-    node_power = float(np.sum(F * it.U))
-    assert abs(node_power - grid_power) < 1e-10 * scale * np.abs(it.U).max()
-    mom = g.h ** 2 * np.array([fl.u.sum(), fl.v.sum()])
-    assert np.abs(mom - 2 * dt * F.sum(axis=0)).max() < 1e-9 * scale * dt
+    _coupling_carries_rigid_motions_and_keeps_power(A, g, X, F, scale, backend)
     one = WidthCoupling(side, spine, 1.0)
     assert one.positions(X) is X and one.forces(F) is F and one.velocities(Ut) is Ut
     for bad in (0.0, -0.5, 1.5, float("nan")):
@@ -417,7 +428,6 @@ def test_section_coupling_keeps_force_torque_power_and_rigid_motions(backend):
     (3) the sides only turn about their spine node: d|X_k − X_m|/dt = 0 for any Ũ;
     (4) over a coupled step the fluid's momentum grows by Σ F per unit time and the power matches
     the grid's, to round-off."""
-    from lampreyib import ib
     from lampreyib.body import cross_section_pairs
     from lampreyib.ibsolver import SectionCoupling
 
@@ -441,24 +451,4 @@ def test_section_coupling_keeps_force_torque_power_and_rigid_motions(backend):
     assert abs(np.sum(G * Ut) - np.sum(F * V)) < 1e-12 * scale * np.abs(V).max()
     r = X[side] - X[spine]
     assert np.abs(np.sum(r * (V[side] - V[spine]), axis=1)).max() < 1e-12 * np.abs(V).max() * np.abs(r).max()
-    x0 = np.array([0.5 * g.Lx, 0.5 * g.Ly])
-    xu, yu = g.coords("u")
-    xv, yv = g.coords("v")
-    for u, v, vel in ((np.full(g.shape, 1.5), np.full(g.shape, -0.5), lambda Q: np.broadcast_to([1.5, -0.5], Q.shape)),
-                      (-0.3 * (yu - x0[1]), 0.3 * (xv - x0[0]),
-                       lambda Q: 0.3 * np.column_stack((-(Q[:, 1] - x0[1]), Q[:, 0] - x0[0])))):
-        U_j = ib.interp_mac(u, v, P, g.h)
-        assert np.abs(S.velocities(U_j, X) - vel(X)).max() < 1e-12
-    cyt = "numpy" if backend == "numpy" else "cython"
-    dt = 1e-4
-    fl = FluidSolver(g, rho=1.0, mu=0.01, backend=cyt)
-    it = IBIntegrator(fl, X=X, force_fn=lambda t, X, V: F, node_filter=S, backend=backend)
-    it.step(dt)
-    u0, v0 = fl.u.copy(), fl.v.copy()
-    it.step(dt)
-    fu, fv = ib.spread_mac(S.positions(it.X_half), S.forces(F, it.X_half), g.shape, g.h, kind="peskin4")
-    grid_power = g.h ** 2 * (np.sum(fu * 0.5 * (u0 + fl.u)) + np.sum(fv * 0.5 * (v0 + fl.v)))
-    node_power = float(np.sum(F * it.U))
-    assert abs(node_power - grid_power) < 1e-10 * scale * np.abs(it.U).max()
-    mom = g.h ** 2 * np.array([fl.u.sum(), fl.v.sum()])
-    assert np.abs(mom - 2 * dt * F.sum(axis=0)).max() < 1e-9 * scale * dt
+    _coupling_carries_rigid_motions_and_keeps_power(S, g, X, F, scale, backend)
