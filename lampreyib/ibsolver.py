@@ -373,23 +373,22 @@ class IBIntegrator:
                        t=t_start, step=step_start)
         try:
             if have_nodes:
+                X_d = self.X if nf is None else nf.positions(self.X)   # where the delta function sees X^n
                 if self._fast:
                     U0 = np.empty_like(self.X)
                     Xh = np.empty_like(self.X)
                     idx, w = self._st[0]
-                    ib._ib.mac_stencil(self.X if nf is None else nf.positions(self.X), h, self._kcode, g.ny, g.nx,
-                                       idx, w)
+                    ib._ib.mac_stencil(X_d, h, self._kcode, g.ny, g.nx, idx, w)
                     ib._ib.interp_mac_stencil(idx, w, u0, v0, U0, self._kcode)
-                    if self.node_filter is not None:
-                        U0 = self.node_filter.velocities(U0, self.X)
+                    if nf is not None:
+                        U0 = nf.velocities(U0, self.X)
                     # X^n is finite (checked when it was made), so a non-finite X^{n+1/2} is U0's
                     if not ib._ib.axpy_finite(self.X, U0, 0.5 * dt, Xh):
                         raise LampreyError("the interpolated node velocity is not finite")
                 else:
-                    U0 = ib.interp_mac(u0, v0, self.X if nf is None else nf.positions(self.X), h, kind=self.kind,
-                                       backend=self.backend)
-                    if self.node_filter is not None:
-                        U0 = self.node_filter.velocities(U0, self.X)
+                    U0 = ib.interp_mac(u0, v0, X_d, h, kind=self.kind, backend=self.backend)
+                    if nf is not None:
+                        U0 = nf.velocities(U0, self.X)
                     Xh = self.X + (0.5 * dt) * U0
                 th = fl.t + 0.5 * dt
                 if self.force_fn is not None:
@@ -433,8 +432,8 @@ class IBIntegrator:
                     Uh = ib.interp_mac_avg(u0, v0, fl.u, fl.v, Xh_d, h, kind=self.kind, backend=self.backend)
                 except LampreyError as exc:
                     self._fail(dt, f"non-finite fluid velocity ({exc})", np.nan, self._dt_hint())
-            if self.node_filter is not None:
-                Uh = self.node_filter.velocities(Uh, Xh)
+            if nf is not None:
+                Uh = nf.velocities(Uh, Xh)
             if self._fast:
                 Xn = np.empty_like(self.X)
                 finite = ib._ib.axpy_finite(self.X, Uh, dt, Xn)
