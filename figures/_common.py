@@ -1,5 +1,6 @@
 """Shared helpers of the figure scripts: import path, colours, saving."""
 import argparse
+import json
 import os
 import sys
 
@@ -29,6 +30,12 @@ def cli(make_figure, name, doc):
     fig = make_figure()
     fig.savefig(a.out, dpi=130, bbox_inches="tight")
     print(a.out)
+
+
+def read_json(path):
+    """The JSON document in a file (the file closed again at once)."""
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
 
 
 # -- where the swimmer runs are ---------------------------------------------------------------

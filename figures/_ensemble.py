@@ -36,6 +36,9 @@ PAPER_KEYS = {"U_Ls": {"VLWσ": "U_VLWs", "000S": "U_000S", None: "U_{g}"}, "A_L
 #: ensembles of the same swimmers with another time step (figures/data/ensemble_dt5e-05: the same
 #: configuration with numerics.dt = 5e-5 s, made with SET="numerics.dt=5e-5")
 DT_ROOTS = (os.path.join(DATA, "ensemble_dt5e-05"),)
+#: the codes of the paper's named swimmers and its other comparisons between two swimmers, with
+#: eight members each (four for 0LW0); the other 17 codes have four members each
+NAMED = ("VLWσ", "000S", "VL00", "VLW0", "VLWS", "0LWσ", "0LW0")
 #: separations of a member's centre of mass from member 1's at which the members count as
 #: apart (cm): a thousandth and a tenth of the body length
 APART_L = (1e-3, 0.1)
@@ -94,6 +97,22 @@ def member_results(root=ROOT, codes=None):
                          "speeds": v / run.metadata["length"],
                          "wall_s": float(run.provenance.get("wall_s", np.nan))})
         out[code] = rows
+    return out
+
+
+#: codes that are one swimmer with another under the model's equations (with V, L and W off
+#: the force does not depend on the series spring; the study's runs of the three agree to the
+#: bit, tests/test_figure_data.py), so their ensembles are not run again: they are the other's
+IDENTICAL = {"000σ": "000S", "0000": "000S"}
+
+
+def with_identical(results):
+    """``results`` with the codes of :data:`IDENTICAL` that have no members of their own given
+    their twin's members (the same list of dicts)."""
+    out = dict(results)
+    for code, twin in IDENTICAL.items():
+        if code not in out and twin in out:
+            out[code] = out[twin]
     return out
 
 
@@ -206,6 +225,48 @@ def lead(results, a="000S", b="VLWσ", at=6.0):
     da = [distance_at(r["path"], at) for r in results[a]]
     db = [distance_at(r["path"], at) for r in results[b]]
     return int(sum(x > y for x in da for y in db)), len(da) * len(db)
+
+
+def lead_distances(results, a="000S", b="VLWσ", at=6.0):
+    """(distance of a member of `a` from its start) − (that of a member of `b`) at t = `at`, in L,
+    for every pair of members (an array; empty without both codes)."""
+    from lampreyib.store import Run
+
+    if a not in results or b not in results:
+        return np.array([])
+    L = float(Run(results[a][0]["path"]).metadata["length"])
+    da = np.array([distance_at(r["path"], at) for r in results[a]])
+    db = np.array([distance_at(r["path"], at) for r in results[b]])
+    return ((da[:, None] - db[None, :]) / L).ravel()
+
+
+def medians(results):
+    """{code: {metric: the median over the members}} for every numeric entry of the members'
+    analyses, with ``n`` (the number of members) and ``code``: one run's worth of numbers per
+    code, for the tables and figures that take one run per code."""
+    out = {}
+    for code, rows in results.items():
+        keys = [k for k, v in rows[0].items()
+                if isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)]
+        med = {k: float(np.median([r[k] for r in rows])) for k in keys}
+        out[code] = {**med, "n": len(rows), "code": code}
+    return out
+
+
+def paper_rows(results, at=6.0):
+    """lampreyib.reproduction.table of the paper's numbers against the members' medians
+    (:func:`medians`), with the lead of 000S over VLWσ at 6 s as the median over every pair of
+    their members (:func:`lead_distances`)."""
+    from lampreyib.reproduction import table
+
+    given = {}
+    d = lead_distances(results, at=at)
+    if d.size:
+        given["lead_6s"] = (float(np.median(d)), f"median over {d.size} pairs of members; 000S ahead in "
+                                                 f"{int((d > 0).sum())} of them")
+    else:
+        given["lead_6s"] = (None, "no members of 000S and VLWσ")
+    return table(results=medians(results), given=given)
 
 
 def compare_sets(res_a, res_b, metric="U_Ls"):

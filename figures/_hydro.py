@@ -6,13 +6,15 @@ import os
 
 import numpy as np
 
+from _common import read_json
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "data", "hydro")
 
 
 def load(root=DATA):
     """{name: record} of every stored record."""
-    return {os.path.basename(p)[:-5]: json.load(open(p)) for p in sorted(glob.glob(os.path.join(root, "*.json")))}
+    return {os.path.basename(p)[:-5]: read_json(p) for p in sorted(glob.glob(os.path.join(root, "*.json")))}
 
 
 def drag(rec, t0=4.0, t1=6.0):

@@ -17,7 +17,6 @@ gathers the paper's two named swimmers from every set with the bending. ``VLWσ`
 of that configuration changed (the bending's c, the muscles' Fmax) is in figures/data/spine137c
 (:func:`variants137`).
 """
-import json
 import os
 import sys
 
@@ -26,6 +25,8 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 if os.path.dirname(HERE) not in sys.path:
     sys.path.insert(0, os.path.dirname(HERE))
+
+import _common  # noqa: E402
 
 DATA = os.path.join(HERE, "data")
 ROOT = os.path.join(DATA, "sweep137")
@@ -63,7 +64,7 @@ def analyze(root=ROOT):
 
 def sweep_config(path=CONFIG):
     """The sweep's configuration file (dict); ``path=BEND_CONFIG`` for the runs with the spine's bending."""
-    return json.load(open(path))
+    return _common.read_json(path)
 
 
 #: the study's grid with the spine's bending: the study itself (figures/data/paper, the paper

@@ -28,7 +28,8 @@ from lampreyib.errors import LampreyError
 REFERENCE = "000S"
 ROWS = ("00", "0L", "V0", "VL")                      # velocity, length dependence
 COLS = tuple(w + sp for sp in "Sσ0" for w in "0W")   # (W, spring): 0S WS 0σ Wσ 00 W0
-RATIO_TICKS = (1 / 10, 1 / 6, 1 / 4, 1 / 3, 1 / 2, 2 / 3, 0.8, 0.9, 1, 1.1, 1.25, 1.5, 2, 3, 4, 6, 10)
+RATIO_TICKS = (1e-4, 1e-3, 1e-2, 1 / 30, 1 / 10, 1 / 6, 1 / 4, 1 / 3, 1 / 2, 2 / 3, 0.8, 0.9, 1, 1.1, 1.25, 1.5, 2, 3,
+               4, 6, 10, 30, 100, 1e3, 1e4)
 _CACHE = {}
 
 
@@ -130,17 +131,32 @@ def mean_table(tables, keys=("CoT", "CP", "U_Ls")):
     return {c: {k: float(np.exp(np.mean([np.log(t[c][k]) for t in tables]))) for k in keys} for c in codes}
 
 
-def make_figure(root=None, omega=0.2, roots=None):
+def _thin(ticks, gap):
+    """The ticks, ascending, less those within `gap` in log of one kept before them, going outwards from 1."""
+    keep = []
+    for v in sorted(ticks, key=lambda v: abs(np.log(v))):    # outwards from 1
+        if all(abs(np.log(v / k)) >= gap for k in keep):
+            keep.append(v)
+    return sorted(keep)
+
+
+def make_figure(root=None, omega=0.2, roots=None, table=None, label=None):
     """The figure from the runs under `root` (default: the data root), or, with ``roots``,
-    from the geometric mean over several sets of runs of the same codes."""
-    if roots:
+    from the geometric mean over several sets of runs of the same codes, or from a ready
+    ``table`` {code: {"CoT", "CP", ...}} (e.g. the medians of ensembles, figures/_ensemble.medians)
+    whose origin ``label`` names in the title."""
+    given = table is not None
+    if given:
+        miss = [c for c in ALL if c not in table]
+    elif roots:
         table = mean_table([cot_table(r, omega) for r in roots])
         miss = [c for c in ALL if c not in table]
     else:
         table = cot_table(root, omega)
         miss = missing_codes(root)
     if not table:
-        raise LampreyError(f"no stored runs under {roots or root or _common.data_root()}")
+        raise LampreyError(f"no stored runs under {roots or root or _common.data_root()}"
+                           if label is None else f"no runs in the table ({label})")
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.6), constrained_layout=True)
     for ax, key, ttl, unit in ((axes[0], "CoT", "A  cost of transport", "mJ cm⁻¹ g⁻¹"),
                                (axes[1], "CP", "B  power coefficient $C_P$", "dimensionless")):
@@ -148,11 +164,13 @@ def make_figure(root=None, omega=0.2, roots=None):
         cb = fig.colorbar(im, ax=ax, shrink=0.9, pad=0.01)
         cb.set_label(f"{key} / {key}({REFERENCE})")
         lo, hi = im.norm.vmin, im.norm.vmax
-        ticks = [v for v in RATIO_TICKS if lo <= v <= hi]
+        ticks = _thin([v for v in RATIO_TICKS if lo <= v <= hi], np.log(hi / lo) / 14)
         cb.ax.minorticks_off()
         cb.set_ticks(ticks, labels=[f"{v:.2g}" for v in ticks])
     sup = f"Fig. 10: steady swimming, ω = {omega:g}; {len(table)} of 24 codes"
-    if roots:
+    if given:
+        sup += f", {label}" if label else ""
+    elif roots:
         sup += f", geometric mean of {len(roots)} runs each"
     if miss:
         sup += f" ({len(miss)} without a run)"

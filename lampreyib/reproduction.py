@@ -182,12 +182,15 @@ def _fmt(x):
     return f"{x:.3g}"
 
 
-def table(root=None, results=None):
+def table(root=None, results=None, given=None):
     """Rows {quantity, paper, paper_text, ours, note, section, wording, key} for every entry of PAPER.
 
     ``results`` (optional) is a ready {code: analyze() dict}; otherwise every stored run under
-    the data root (``root``, $LAMPREYIB_DATA or figures/data/paper) is analysed.
+    the data root (``root``, $LAMPREYIB_DATA or figures/data/paper) is analysed. ``given``
+    (optional) is {key: (ours, note)} for entries computed elsewhere, e.g. the lead of one
+    swimmer over another from sets of runs that are not one run per code under a root.
     """
+    given = given or {}
     if results is None:
         results, errors = analyze_all(root)
     else:
@@ -198,7 +201,9 @@ def table(root=None, results=None):
     for p in PAPER:
         kind = p.get("kind", "group")
         ours, note = None, ""
-        if kind == "group":
+        if p["key"] in given:
+            ours, note = given[p["key"]]
+        elif kind == "group":
             codes = _group_codes(p["group"])
             got = [c for c in codes if c in have]
             if not got:

@@ -65,7 +65,7 @@ def save_checkpoint(path, model_state, runner_state):
 
 def load_checkpoint(path):
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:   # the file closed on failure too
             d = {k: z[k] for k in z.files}
     except Exception as exc:  # zipfile.BadZipFile, ValueError, EOFError, OSError ...
         raise LampreyError(f"checkpoint {path} is corrupted and cannot be read ({type(exc).__name__}: {exc}); "

@@ -219,6 +219,11 @@ SIDE_STUDIES = {
     # the ensembles of seven codes (figures/_ensemble.py): the paper profile with the nodes
     # displaced at t = 0 by 1e-9 h, one seed per member
     "ensemble": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed")},
+    # the paper profile with a softer body (body.E a fraction of the paper's 0.76 MPa;
+    # dev/swimming/README.md, twenty-fourth round), and an ensemble of VLWσ so
+    "young": {("numerics", "spine_bending_c"), ("body", "E")},
+    "young_ens": {("numerics", "spine_bending_c"), ("body", "E"), ("numerics", "perturb_nodes_h"),
+                  ("numerics", "perturb_seed")},
     # the same ensembles of VLWσ and 000S with half the time step
     "ensemble_dt5e-05": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed"),
                          ("numerics", "dt")},
@@ -281,8 +286,6 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
     stored run (and each failed run's configuration) must differ from the study's
     configuration in those entries only, and at the same grid spacing for the domain study; a
     finished run carries its provenance (git commit, wall time)."""
-    import json
-
     from lampreyib.store import Run
 
     root = os.path.join(DATA, study)
@@ -299,8 +302,8 @@ def test_side_study_runs_differ_from_the_study_only_where_they_say(study):
             cfg = r.config
             assert r.provenance.get("git_commit") and r.provenance.get("wall_s"), name
         else:
-            cfg = json.load(open(os.path.join(d, "config.json")))
-            assert json.load(open(os.path.join(d, "FAILED.json")))["log"], name
+            cfg = _common.read_json(os.path.join(d, "config.json"))
+            assert _common.read_json(os.path.join(d, "FAILED.json"))["log"], name
         ref = Run(_common.run_dir(cfg["code"], os.path.join(DATA, "nobendB"))).config
         a, b = _flat(cfg), _flat(ref)
         # an entry that one configuration lacks (written before the entry existed) has its default
@@ -494,12 +497,10 @@ def test_crumple_record_is_what_the_book_says():
     same crumple (within 10 %); without muscle force, and on the study's grid, the spine stays
     smooth (below a tenth of the base run's rms), and so it does when the spine resists bending
     at the node scale (numerics.spine_bending_c = 0.002 and 0.01)."""
-    import json
-
     path = os.path.join(_sweep137.ROOT, "crumple.json")
     if not os.path.exists(path):
         pytest.skip(f"no {path}")
-    rec = json.load(open(path))
+    rec = _common.read_json(path)
     v = rec["variants"]
     assert set(v) == {"base", "dt/2", "passive", "c = 0", "L/68", "bend 0.002", "bend 0.01"}
     for name, e in v.items():
@@ -521,8 +522,6 @@ def test_finer_grid_variants_change_one_entry_each():
     configuration changed (figures/_sweep137.VARIANTS): each stored run must have exactly the
     configuration dev/swimming/sweep_nx1024_cbs.json with that entry (Fmax as the stated multiple
     of the default), and equal to its own dev/swimming configuration file; it carries provenance."""
-    import json
-
     from lampreyib.activation import default_fmax
     from lampreyib.body import build_body
     from lampreyib.store import Run
@@ -530,7 +529,7 @@ def test_finer_grid_variants_change_one_entry_each():
     root = _sweep137.VARIANT_ROOT
     if not os.path.isdir(root):
         pytest.skip(f"no {root}")
-    base = _flat(json.load(open(_sweep137.BEND_CONFIG)))
+    base = _flat(_common.read_json(_sweep137.BEND_CONFIG))
     seen = 0
     for name, _, cfg_file, key, value in _sweep137.VARIANTS:
         d = os.path.join(root, name)
@@ -546,7 +545,7 @@ def test_finer_grid_variants_change_one_entry_each():
             assert got[k] == want[k] or (isinstance(want[k], float) and math.isclose(got[k], want[k], rel_tol=1e-12)), \
                 (name, k, got[k], want[k])
         cfg = os.path.join(os.path.dirname(FIGURES), "dev", "swimming", cfg_file)
-        assert _flat(json.load(open(cfg))) == got, name
+        assert _flat(_common.read_json(cfg)) == got, name
         assert r.provenance.get("git_commit") and r.provenance.get("wall_s", 0) > 0, name
     assert seen, f"{root} holds none of the variants"
 
@@ -619,15 +618,13 @@ def test_filament_records_keep_the_torque_where_they_say():
       main, over the first second (to 1e-3 L/s: the same arithmetic, other FFT plans);
     - the stored runs with the smoothing carry it in their configuration, and the first
       version's runs name its commit."""
-    import json
-
     from lampreyib.store import Run
 
     import _filament
 
     if not os.path.exists(_filament.ENDS):
         pytest.skip(f"no {_filament.ENDS}")
-    rec = json.load(open(_filament.ENDS))["variants"]
+    rec = _common.read_json(_filament.ENDS)["variants"]
     L = 4 * math.pi
     gap = {}
     for v, r in rec.items():
@@ -660,6 +657,37 @@ def test_filament_records_keep_the_torque_where_they_say():
     for name in os.listdir(_filament.SIGMA_ROOT) if os.path.isdir(_filament.SIGMA_ROOT) else []:
         if name.endswith("_62f0b69"):
             assert Run(os.path.join(_filament.SIGMA_ROOT, name)).provenance["git_commit"].startswith("62f0b69"), name
+
+
+def test_ensemble_medians_and_the_paper_rows_come_from_the_members():
+    """figures/_ensemble.medians is each code's median over its members, metric by metric;
+    with_identical gives 000σ and 0000 the members of 000S (one swimmer, see
+    test_swimmers_without_v_l_w_do_not_depend_on_the_spring); paper_rows's lead of 000S over
+    VLWσ at 6 s is the median over every pair of members of the difference of their distances
+    from the start, and agrees in sign count with _ensemble.lead; its other rows are
+    lampreyib.reproduction.table of the medians."""
+    import _ensemble
+    from lampreyib.reproduction import table
+
+    res = _ensemble.member_results(codes=("000S", "VLWσ"))
+    if set(res) != {"000S", "VLWσ"}:
+        pytest.skip("no ensembles of 000S and VLWσ")
+    med = _ensemble.medians(res)
+    for c, rows in res.items():
+        assert med[c]["n"] == len(rows) >= 4
+        for m in ("U_Ls", "CoT", "phase_lag", "wavelength_L"):
+            assert med[c][m] == np.median([r[m] for r in rows]), (c, m)
+    both = _ensemble.with_identical(res)
+    assert both["000σ"] is res["000S"] and both["0000"] is res["000S"] and "VLWσ" in both
+    d = _ensemble.lead_distances(res)
+    ahead, pairs = _ensemble.lead(res)
+    assert d.size == pairs == len(res["000S"]) * len(res["VLWσ"]) and int((d > 0).sum()) == ahead
+    rows = {r["key"]: r for r in _ensemble.paper_rows(res)}
+    assert rows["lead_6s"]["ours"] == pytest.approx(float(np.median(d)), rel=1e-15)
+    want = {r["key"]: r for r in table(results=med, given={"lead_6s": (0.0, "")})}
+    for k in ("U_000S", "U_VLWs", "CoT_all"):
+        assert rows[k]["ours"] == pytest.approx(want[k]["ours"], rel=1e-15), k
+    assert rows["CoT_all"]["ours"] == pytest.approx(med["000S"]["CoT"] / med["VLWσ"]["CoT"], rel=1e-12)
 
 
 def test_ensemble_members_start_alike_and_come_apart():

@@ -8,6 +8,7 @@ import pytest
 
 from lampreyib import reproduction as R
 from lampreyib.analysis import analyze
+from lampreyib.errors import LampreyError
 
 ROOT = os.environ.get("LAMPREYIB_DATA", os.path.join(os.path.dirname(__file__), "..", "figures", "data", "paper"))
 
@@ -34,6 +35,20 @@ def test_empty_root_gives_no_numbers(tmp_path):
     for r in rows:
         assert r["ours"] is None, r
         assert r["note"], r
+
+
+def test_given_rows_replace_what_would_be_read(tmp_path):
+    """An entry given by the caller (e.g. the lead of 000S over VLWσ from ensembles, whose
+    members are not one run per code under a root) is taken as given: its run is not read,
+    and the other rows are computed from the results as usual."""
+    base = {m: 1.0 for m in ("A_L", "Re", "St", "wave_speed_Ls", "wavelength_L", "phase_lag", "CP")}
+    fake = {c: {**base, "code": c, "U_Ls": u, "CoT": k} for c, u, k in (("000S", 0.2, 6.0), ("VLWσ", 0.4, 2.0))}
+    rows = {r["key"]: r for r in R.table(root=str(tmp_path), results=fake, given={"lead_6s": (0.25, "given")})}
+    assert rows["lead_6s"]["ours"] == 0.25 and rows["lead_6s"]["note"] == "given"
+    assert rows["CoT_all"]["ours"] == pytest.approx(3.0, rel=1e-15)
+    assert rows["U_000S"]["ours"] == 0.2 and rows["U_VLWs"]["ours"] == 0.4
+    with pytest.raises(LampreyError, match="not a run directory"):   # without it the lead reads the runs: none
+        R.table(root=str(tmp_path), results=fake)
 
 
 @needs_runs

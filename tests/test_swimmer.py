@@ -455,7 +455,8 @@ def test_advection_kappa_setting():
     # dict, so runs started from it can be resumed
     path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "dev", "swimming",
                         "sweep_nx1024_cb.json")
-    old = json.load(open(path))
+    with open(path, encoding="utf-8") as f:
+        old = json.load(f)
     assert SwimmerConfig.load(path).to_dict() == old
     assert store.config_hash(SwimmerConfig.load(path).to_dict()) == store.config_hash(old)
     # so does numerics.spine_bending_c at its default (0), and a non-zero one is written

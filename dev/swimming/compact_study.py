@@ -7,7 +7,8 @@ code (σ written s), Lx, Ly, nx, dt, c (numerics.lateral_spacing_c, 0 where abse
 (numerics.spine_bending_c, 0 where absent), fs (numerics.filament_smooth_h, 0 where absent),
 seed (numerics.perturb_seed, 0 where absent; the ensemble: --out figures/data/ensemble
 --name "{code}_p{seed}"), cw (numerics.coupling_width, 1 where absent; --out figures/data/width
---name "{code}_cw{cw:g}"): the default, for the domain study, is
+--name "{code}_cw{cw:g}"), Ef (body.E over the paper's 0.76 MPa; --out figures/data/young
+--name "{code}_E{Ef:g}"): the default, for the domain study, is
 figures/data/domain/{code}_{Lx:g}x{Ly:g}; the grid study uses
 --out figures/data/resolution --name "{code}_nx{nx}_dt{dt:g}", the spacing study
 --out figures/data/spacing --name "{code}_nx{nx}_c{c:g}". The muscle state is kept for the
@@ -19,6 +20,7 @@ import argparse
 from pathlib import Path
 
 from lampreyib import store
+from lampreyib.body import YOUNG
 from lampreyib.codes import parse_code
 from lampreyib.run_cli import COMPACT_PAPER
 
@@ -40,7 +42,8 @@ for path in a.runs:
                          bend=r.config["numerics"].get("spine_bending_c", 0.0),
                          fs=r.config["numerics"].get("filament_smooth_h", 0.0),
                          seed=r.config["numerics"].get("perturb_seed", 0),
-                         cw=r.config["numerics"].get("coupling_width", 1.0))
+                         cw=r.config["numerics"].get("coupling_width", 1.0),
+                         Ef=float(r.config.get("body", {}).get("E", YOUNG)) / YOUNG)
     kw = dict(COMPACT_PAPER, muscle_window=(max(0.0, t_end - 2.0), t_end))
     if a.every_segment:
         kw.update(muscle_every=1, muscle_stride=a.muscle_stride, muscle_window=None)
