@@ -212,10 +212,11 @@ SIDE_STUDIES = {
     # and ensembles of two codes so (the nodes displaced at t = 0 by 1e-9 h, one seed per member)
     "width_ens": {("numerics", "spine_bending_c"), ("numerics", "coupling_width"), ("numerics", "perturb_nodes_h"),
                   ("numerics", "perturb_seed")},
-    # 3-s runs of VLWσ with the coupling width and the time step, the muscles' rate filter or the
-    # link damping changed
+    # 3-s runs of VLWσ with the coupling width and the time step, the muscles' rate filter, their
+    # rate's smoothing along the sides or the link damping changed
     "width_short": {("numerics", "spine_bending_c"), ("numerics", "coupling_width"), ("t_end",), ("numerics", "dt"),
-                    ("numerics", "muscle_rate_filter_s"), ("numerics", "link_damping_s")},
+                    ("numerics", "muscle_rate_filter_s"), ("numerics", "muscle_rate_smooth_h"),
+                    ("numerics", "link_damping_s")},
     # the ensembles of seven codes (figures/_ensemble.py): the paper profile with the nodes
     # displaced at t = 0 by 1e-9 h, one seed per member
     "ensemble": {("numerics", "spine_bending_c"), ("numerics", "perturb_nodes_h"), ("numerics", "perturb_seed")},
