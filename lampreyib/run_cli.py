@@ -9,22 +9,34 @@ from .errors import LampreyError
 
 def add_arguments_run(p):
     p.add_argument("code", help="swimmer code, e.g. VLWσ, VLWs, 000S (s or sigma for σ)")
-    p.add_argument("--profile", choices=["quick", "paper"], default="quick",
-                   help="quick: coarse grid, 3 s (default); paper: the paper's grid, 10 s")
+    p.add_argument("--profile", choices=["quick", "paper"], default=None,
+                   help="quick: coarse grid, 3 s (default); paper: the paper's grid, 10 s. With --config "
+                        "the file is the whole configuration, and --profile, if given, must be its profile")
     p.add_argument("--config", default=None, help="configuration JSON (from `lampreyib config`); "
-                   "its code is replaced by CODE")
+                   "its code is replaced by CODE, and entries it lacks take the defaults of "
+                   "lampreyib.config, not of a profile")
     p.add_argument("--out", default=None, help="run directory (default runs/PROFILE/CODE)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
     p.add_argument("--t-end", type=float, default=None, help="simulated time, s (default: the profile's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def config_against_profile(cfg, requested, path):
+    """A configuration file is a whole configuration: refuse a --profile that names another
+    profile than the file's, which would otherwise be ignored without a word."""
+    if requested is not None and requested != cfg.profile:
+        raise LampreyError(f"--profile {requested} does not apply with --config {path}, a whole configuration of "
+                           f"profile {cfg.profile!r}; write the profile's configuration with `lampreyib config "
+                           f"--profile {requested}` and change its entries instead")
+    return cfg
+
+
 def make_config(args):
     if args.config:
-        cfg = SwimmerConfig.load(args.config)
+        cfg = config_against_profile(SwimmerConfig.load(args.config), args.profile, args.config)
         cfg.code = args.code
     else:
-        cfg = profile(args.profile, args.code)
+        cfg = profile(args.profile or "quick", args.code)
     if args.t_end is not None:
         cfg.t_end = args.t_end
     return cfg.validate()

@@ -168,7 +168,8 @@ def sweep(codes=None, profile_name="quick", out_root="runs/sweep", workers=None,
 
 
 def add_arguments(p):
-    p.add_argument("--profile", choices=["quick", "paper"], default="quick")
+    p.add_argument("--profile", choices=["quick", "paper"], default=None,
+                   help="quick (default) or paper; with --config, if given, it must be the file's profile")
     p.add_argument("--codes", nargs="+", default=None, help="codes to run (default: all 24)")
     p.add_argument("--out", default=None, help="root folder of the runs (default runs/PROFILE)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: the cores)")
@@ -183,6 +184,14 @@ def add_arguments(p):
 def main(args):
     import json
 
+    config = None
+    if getattr(args, "config", None) and not args.status:
+        from .config import SwimmerConfig
+        from .run_cli import config_against_profile
+
+        cfg = config_against_profile(SwimmerConfig.load(args.config), args.profile, args.config)
+        config, args.profile = cfg.to_dict(), cfg.profile
+    args.profile = args.profile or "quick"
     out = args.out or f"runs/{args.profile}"
     if args.status:
         rows = status(args.codes, out)
@@ -194,11 +203,6 @@ def main(args):
         done = sum(r["state"] == "done" for r in rows)
         print(f"{done} of {len(rows)} done; {out}")
         return 0
-    config = None
-    if args.config:
-        from .config import SwimmerConfig
-
-        config = SwimmerConfig.load(args.config).to_dict()
     if args.workers is not None and args.workers < 1:
         raise LampreyError(f"--workers must be at least 1, got {args.workers}")
     res = sweep(args.codes, args.profile, out, args.workers, args.scheduler,

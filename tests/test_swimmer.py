@@ -271,6 +271,24 @@ def test_bad_run_input(tmp_path, args, word):
     assert not (tmp_path / "x").exists()
 
 
+def test_profile_that_a_configuration_file_would_override_is_refused(tmp_path):
+    """--config is the whole configuration: a --profile naming another profile than the file's
+    would be ignored, so it is refused in one line (run and sweep), and nothing is written; the
+    file's own profile, or none, is accepted (the run then fails only on its impossible t_end)."""
+    path = tmp_path / "c.json"
+    path.write_text(profile("paper", "VLWσ").to_json())
+    for cmd in (["run", "VLWσ"], ["sweep", "--codes", "VLWσ"]):
+        r = cli(*cmd, "--profile", "quick", "--config", str(path), "--out", str(tmp_path / "x"))
+        assert r.returncode == 2 and r.stdout == "", (cmd, r.stdout)
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and "--profile quick does not apply with --config" in lines[0], r.stderr
+        assert "profile 'paper'" in lines[0]
+        assert not (tmp_path / "x").exists()
+    for extra in (["--profile", "paper"], []):
+        r = cli("run", "VLWσ", *extra, "--config", str(path), "--t-end", "-1", "--out", str(tmp_path / "y"))
+        assert r.returncode == 2 and "t_end" in r.stderr and "does not apply" not in r.stderr, r.stderr
+
+
 def test_unstable_configuration_refused(tmp_path):
     cfg = small()
     cfg.numerics.dt = 5e-3
