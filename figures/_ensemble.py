@@ -222,9 +222,8 @@ def lead(results, a="000S", b="VLWσ", at=6.0):
     or None without both codes."""
     if a not in results or b not in results:
         return None
-    da = [distance_at(r["path"], at) for r in results[a]]
-    db = [distance_at(r["path"], at) for r in results[b]]
-    return int(sum(x > y for x in da for y in db)), len(da) * len(db)
+    d = lead_distances(results, a, b, at)
+    return int((d > 0).sum()), int(d.size)
 
 
 def lead_distances(results, a="000S", b="VLWσ", at=6.0):

@@ -185,7 +185,7 @@ def main(args):
     import json
 
     config = None
-    if getattr(args, "config", None) and not args.status:
+    if getattr(args, "config", None):   # so that --status looks where the run writes
         from .config import SwimmerConfig
         from .run_cli import config_against_profile
 
