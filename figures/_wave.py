@@ -136,11 +136,11 @@ def spine_turning(run_dir, t0=6.0, t1=10.0):
 
 def link_strains(path=SPINE_FRAME):
     """{link family: (min, rms, max) of length / rest length − 1} in the stored frame, for the
-    links of ``build_body()`` (the sweep's body is the default one)."""
-    from lampreyib.body import build_body
+    links of the wide body (the sweep's body)."""
+    from lampreyib.body import BodyConfig, build_body
 
     X = np.load(path, allow_pickle=False)["X"]
-    body = build_body()
+    body = build_body(BodyConfig(width_profile="wide"))
     st = body.structure
     if st.n_nodes != X.shape[0]:
         raise ValueError(f"{path}: {X.shape[0]} nodes, the default body has {st.n_nodes}")

@@ -24,10 +24,11 @@ Muscle force (MODEL.md §2)
     link_tension=T)``); taper_i = w_i/w_max; Pc_i from :class:`lampreyib.muscle.MuscleBank`,
     which takes the segment length and rate in units of the rest length L0 (the link length of
     the straight body): L/L0 and (dL/dt)/L0 [1/s].
-    Default Fmax = 1.5·P0·w_max/6 = P0·w_max/4 ≈ 1.5e5 dyn/cm. P0·w_max/6 is the isometric
+    Default Fmax = f·P0·w_max/6 with f = FMAX_FACTOR of the body: 0.4 for the thin body
+    (1.18e4 dyn/cm), 1.5 for the wide one (P0·w_max/4 ≈ 1.5e5 dyn/cm). P0·w_max/6 is the isometric
     stress P0 = 60.86 mN/mm² acting on the lateral fibre of a three-fibre beam with the body's
     second moment (each lateral fibre has a cross-section w/6 at ±w/2: 2·(w/6)·(w/2)² = w³/12).
-    The factor 1.5 is the calibration (book, "Body, fluid and coupling"): the paper's tail-beat
+    The factor is the calibration (book, "Body, fluid and coupling"); for the wide body: the paper's tail-beat
     "amplitude of about 0.12 L" is read as half the peak-to-peak excursion (the reading under
     which its St = fA/U ≈ 0.5 at U ≈ 0.5 L/s holds), i.e. about 0.24 L peak to peak. At
     P0·w_max/6 the paper-profile `VLWσ` swept its tail over 0.128 L and barely moved; at
@@ -143,22 +144,31 @@ def stimulus(t, s_muscle, side, wave: ActivationWave | None = None):
     return (DEFAULT_WAVE if wave is None else wave).stimulus(t, s_muscle, side)
 
 
+#: Fmax in units of P0·w_max/6 (the isometric force of a lateral fibre of the widest section,
+#: module docstring) for each named body (``BodyConfig.width_profile``), calibrated so that
+#: `VLWσ` sweeps its tail over about 0.24 L peak to peak: the wide body on h = L/68 (1.5), the
+#: thin body on h = L/137 (0.4: 1.18e4 dyn/cm; the Body chapter, "The force scale")
+FMAX_FACTOR = {"thin": 0.4, "wide": 1.5}
+
+
 def default_fmax(body):
-    """1.5·P0·w_max/6 [dyn/cm] (module docstring): 1.5 times the isometric force of a lateral
-    fibre of the widest section, calibrated to the paper's tail-beat amplitude."""
-    return 1.5 * P0_CGS * body.w_max / 6.0
+    """FMAX_FACTOR·P0·w_max/6 [dyn/cm] (module docstring) for the body's width profile: a
+    multiple of the isometric force of a lateral fibre of the widest section, calibrated to the
+    paper's tail-beat amplitude."""
+    return FMAX_FACTOR[body.config.width_profile] * P0_CGS * body.w_max / 6.0
 
 
 def fmax_of(config, metadata=None):
     """The Fmax [dyn/cm] a stored run used: its configuration's, else the one in its metadata,
-    else the default of this code for its body (runs before the metadata kept it)."""
+    else the default of this code for its body (runs before the metadata kept it, all of them
+    on the wide body: a configuration of then names no width profile)."""
     v = (config.get("activation") or {}).get("Fmax")
     if v is None and metadata:
         v = metadata.get("Fmax")
     if v is None:
         from .body import BodyConfig, build_body
 
-        v = default_fmax(build_body(BodyConfig(**(config.get("body") or {}))))
+        v = default_fmax(build_body(BodyConfig(**{"width_profile": "wide", **(config.get("body") or {})})))
     return float(v)
 
 

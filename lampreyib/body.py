@@ -117,8 +117,27 @@ class KernKoumoutsakos:
         return 2.0 * self.half_width(s, length)
 
 
-#: the default width profile (MODEL.md §2)
+#: the wide body: the Kern & Koumoutsakos profile at its published proportions, 0.08 L wide
+#: (1.005 cm). The study's runs before the thin body used it; kept for comparison.
 KK2006 = KernKoumoutsakos()
+
+#: greatest width [cm] of the authors' body: the height 0.2906 cm of their analysis code
+#: (tytell/neuromech, CFD/makeforcecoefs.m, beside the perimeter 25.3203 cm)
+THIN_WIDTH_CM = 0.2906
+#: the authors' thin body (the default): the same shape scaled to a greatest width of
+#: 0.2906 cm = 0.0231 L, wh = sb = 0.1453 cm, wt = wh/4. Its outline's perimeter is 25.30 cm,
+#: against the authors' 25.32 cm; on the paper's finest grid (h = L/68) it is 1.6 cells wide.
+THIN = KernKoumoutsakos(wh=0.5 * THIN_WIDTH_CM / LENGTH, sb=0.5 * THIN_WIDTH_CM / LENGTH, st=0.95,
+                        wt=0.125 * THIN_WIDTH_CM / LENGTH)
+
+#: the named width profiles (``BodyConfig.width_profile``)
+WIDTH_PROFILES = {"thin": THIN, "wide": KK2006}
+
+#: the calibrated lateral constants (c_lat, lat_exponent) of each named profile with the other
+#: defaults of :class:`BodyConfig` (:func:`calibrate`; the Body chapter prints its EI errors):
+#: thin 0.4302, 0.2759 (median |EI error| 1.7 % over the active body outside the floor);
+#: wide 0.4684, 0.4906 (0.8 %)
+LATERAL_CONSTANTS = {"thin": (0.4302, 0.2759), "wide": (0.4684, 0.4906)}
 
 
 def _check_positive(name, v, allow_zero=False):
@@ -133,18 +152,20 @@ class BodyConfig:
     Geometry
         length        body length L [cm]; 4π (12.566 cm)
         n_segments    lateral links per side n (muscle segments); the midline has 2n links; 320
-        width         None (the Kern & Koumoutsakos profile :data:`KK2006`) or a callable
-                      ``width(s)`` giving the full width w [cm] for an array of arclengths s [cm]
-                      in [0, L]; must be finite, ≥ 0, and > 0 inside the body
+        width_profile 'thin' (the default: the authors' body, 0.2906 cm wide, :data:`THIN`) or
+                      'wide' (the same shape 0.08 L wide, :data:`KK2006`, the body of the runs
+                      made before the thin one): the width, and the calibrated lateral constants
+        width         None (the named profile) or a callable ``width(s)`` giving the full width
+                      w [cm] for an array of arclengths s [cm] in [0, L]; must be finite, ≥ 0,
+                      and > 0 inside the body (then calibrate c_lat and lat_exponent for it)
         x_head, y_mid head position [cm]; the body lies along +x from there
     Material
         E             Young's modulus of the body [dyn/cm²]; 7.6e6 (0.76 MPa, paper §2.2)
         rho           density [g/cm³] for the mass; 1 (neutrally buoyant)
     Stiffness rules (see the module docstring; dimensionless factors)
         c_lat         lateral (collagen) strip thickness / w_eff, and
-        lat_exponent  its taper exponent: the calibration constants, defaults from
-                      :func:`calibrate` (0.4684, 0.4906: median |EI error| 0.8 % over the
-                      active body)
+        lat_exponent  its taper exponent: the calibration constants; None (the default): the
+                      named profile's, from :func:`calibrate` (:data:`LATERAL_CONSTANTS`)
         c_mid         midline: fraction of the section's axial stiffness E·w; 1
         c_cross       cross links: factor on E·Δs/h_eff; 1
         c_diag        diagonal links: their share of the target EI; 0.25
@@ -159,13 +180,14 @@ class BodyConfig:
 
     length: float = LENGTH
     n_segments: int = 320
+    width_profile: str = "thin"
     width: Optional[Callable] = None
     x_head: float = 0.0
     y_mid: float = 0.0
     E: float = YOUNG
     rho: float = 1.0
-    c_lat: float = 0.4684
-    lat_exponent: float = 0.4906
+    c_lat: Optional[float] = None
+    lat_exponent: Optional[float] = None
     c_mid: float = 1.0
     c_cross: float = 1.0
     c_diag: float = 0.25
@@ -178,8 +200,13 @@ class BodyConfig:
         _check_positive("length", self.length)
         if isinstance(self.n_segments, bool) or int(self.n_segments) != self.n_segments or self.n_segments < 2:
             raise LampreyError(f"body parameter n_segments = {self.n_segments!r}; expected an integer ≥ 2")
-        for k in ("E", "rho", "c_lat", "c_mid", "diag_span"):
+        if self.width_profile not in WIDTH_PROFILES:
+            raise LampreyError(f"body parameter width_profile = {self.width_profile!r}; expected one of "
+                               f"{', '.join(map(repr, WIDTH_PROFILES))}")
+        for k in ("E", "rho", "c_mid", "diag_span"):
             _check_positive(k, getattr(self, k))
+        if self.c_lat is not None:
+            _check_positive("c_lat", self.c_lat)
         for k in ("c_cross", "c_diag", "c_tie", "width_floor"):
             _check_positive(k, getattr(self, k), allow_zero=True)
         if self.width_floor > 1:
@@ -187,19 +214,27 @@ class BodyConfig:
         _check_positive("head_passive", self.head_passive, allow_zero=True)
         if self.head_passive >= 1:
             raise LampreyError(f"body parameter head_passive = {self.head_passive!r}; expected a fraction in [0, 1)")
-        for k in ("x_head", "y_mid", "lat_exponent"):
+        for k in ("x_head", "y_mid"):
             check_number("body parameter", k, getattr(self, k), positive=False)
+        if self.lat_exponent is not None:
+            check_number("body parameter", "lat_exponent", self.lat_exponent, positive=False)
         if self.width is not None and not callable(self.width):
             raise LampreyError(f"body parameter width must be None or a callable width(s), got {type(self.width).__name__}")
 
     def replace(self, **changes) -> "BodyConfig":
         return dataclasses.replace(self, **changes)
 
+    def lateral_constants(self):
+        """(c_lat, lat_exponent): the configured ones, or the named profile's calibrated ones."""
+        c0, e0 = LATERAL_CONSTANTS[self.width_profile]
+        return (c0 if self.c_lat is None else float(self.c_lat),
+                e0 if self.lat_exponent is None else float(self.lat_exponent))
+
     def width_of(self, s):
         """Full width w(s) [cm] at arclengths s [cm], checked finite and ≥ 0."""
         s = np.asarray(s, dtype=np.float64)
         if self.width is None:
-            return KK2006(s, self.length)
+            return WIDTH_PROFILES[self.width_profile](s, self.length)
         try:
             w = np.asarray(self.width(s), dtype=np.float64)
         except LampreyError:
@@ -318,6 +353,17 @@ def _outline_perimeter(cfg, n=20001):
     return float(2 * seg + h[0] * 2 + h[-1] * 2)
 
 
+def node_outline_perimeter(body, X=None):
+    """Length [cm] of the outline through the nodes, as the authors measure it: from the head
+    tip along one side's lateral nodes to the tail tip and back along the other side's (where
+    the width is zero the end lateral nodes are the tips). X: node positions (default: the
+    straight rest body)."""
+    X = body.X0 if X is None else np.asarray(X, dtype=np.float64)
+    ring = np.concatenate([body.left, body.right[::-1], body.left[:1]])
+    P = X[ring]
+    return float(np.hypot(*np.diff(P, axis=0).T).sum())
+
+
 def _area(cfg, n=20001):
     """∫ w ds [cm²] (composite trapezoid on an arclength grid clustered at the ends)."""
     u = np.linspace(0.0, np.pi, n)
@@ -369,7 +415,8 @@ def build_body(config: BodyConfig | None = None) -> Body:
     # lateral collagen (tension-only), also the muscles
     s_mus = 0.5 * (s_lat[:-1] + s_lat[1:])
     w_mus = cfg.width_of(s_mus)
-    K_lat = cfg.c_lat * E * weff(w_mus) / ds * (weff(w_mus) / w_max) ** cfg.lat_exponent
+    c_lat, lat_exp = cfg.lateral_constants()
+    K_lat = c_lat * E * weff(w_mus) / ds * (weff(w_mus) / w_max) ** lat_exp
     links["left"] = st.add_links(left[:-1], left[1:], K_lat, tension_only=True)
     links["right"] = st.add_links(right[:-1], right[1:], K_lat, tension_only=True)
     # cross links lateral i - midline 2i
@@ -692,7 +739,7 @@ def calibrate(config: BodyConfig | None = None, tol=1e-4, maxiter=8):
     ``tol``. Returns the calibrated BodyConfig; its errors are ``ei_errors(build_body(cfg))``.
     """
     cfg = BodyConfig() if config is None else config
-    x = np.array([math.log(cfg.c_lat), cfg.lat_exponent])
+    x = np.array([math.log(cfg.lateral_constants()[0]), cfg.lateral_constants()[1]])
 
     def cfg_of(v):
         return cfg.replace(c_lat=float(math.exp(v[0])), lat_exponent=float(v[1]))

@@ -48,7 +48,7 @@ class ActivationConfig:
     period: float = 1.0          #: s
     duty: float = 0.36           #: fraction of the period each muscle is stimulated
     v_act_Ls: float = 0.93       #: speed of the wave head → tail, body lengths per second
-    Fmax: float | None = None    #: muscle force scale, dyn/cm (F = Fmax·taper·Pc); None: P0·w_max/4 (activation.default_fmax)
+    Fmax: float | None = None    #: muscle force scale, dyn/cm (F = Fmax·taper·Pc); None: the body's calibrated default (activation.default_fmax)
     ramp_cycles: float = 0.0     #: 0: full force from t = 0
 
 

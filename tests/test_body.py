@@ -6,11 +6,13 @@ Tolerances
   closed form: 1e-6 relative (composite trapezoid on 20001 clustered points).
 - rest body force: |F| ≤ 1e-12·Σ K·R (round-off of L − R); internal forces with random
   deformation and muscle tension: |ΣF|, |ΣX×F| ≤ 1e-12 relative to Σ|F| (and Σ|X||F|).
+- the default (thin) body: greatest width 0.2906 cm and perimeter 25.3203 cm (the authors'
+  analysis code) within 1 % each.
 - bending test of the default body (active body, outside the stiffness floor): median |EI
-  error| ≤ 2 %, 90th percentile ≤ 10 %, worst over 0.15–0.93 L ≤ 20 % (the truss is thick:
-  w ≈ 26 cells, so the measured EI carries short-scale end effects; the largest errors sit at
-  the width profile's kink at s = 0.95 L); bending towards +y and −y agree to 1e-6 (mirror
-  symmetry); calibrate() reproduces the default constants to 1 %.
+  error| ≤ 2 %, 90th percentile ≤ 10 %, worst over 0.15–0.93 L ≤ 20 % (the measured EI
+  carries the truss's short-scale end effects; the largest errors sit near the width
+  profile's kink at s = 0.95 L); bending towards +y and −y agree to 1e-6 (mirror symmetry);
+  calibrate() reproduces each named profile's constants to 1 %.
 - activation: duty 0.36 to 1e-3 (time step 1e-4 s over 10 periods); the sides half a period
   apart exactly (to the sampling step); wave speed from a fit of onset time vs arclength to
   1e-3 relative; the active fraction of each side within [0.28, 0.34] at every instant.
@@ -35,8 +37,13 @@ def bent(body):
     return B.bending_test(body)
 
 
-def kk_half_width(s, L):
-    wh, sb, st, wt = 0.04 * L, 0.04 * L, 0.95 * L, 0.01 * L
+#: the two named profiles' (wh = sb, wt = wh/4) in cm, from MODEL.md §2 (the thin one: a greatest
+#: width of 0.2906 cm, the authors' analysis code) and Kern & Koumoutsakos (the wide one, 0.04 L)
+WH = {"thin": 0.1453, "wide": 0.04 * 4 * math.pi}
+
+
+def kk_half_width(s, L, wh=WH["thin"]):
+    sb, st, wt = wh, 0.95 * L, wh / 4
     if s < sb:
         return math.sqrt(max(2 * wh * s - s * s, 0.0))
     if s < st:
@@ -61,10 +68,12 @@ def test_counts(body):
     assert np.all(st.link_K > 0)
 
 
-def test_widths(body):
+@pytest.mark.parametrize("profile", ["thin", "wide"])
+def test_widths(profile):
+    body = B.build_body(B.BodyConfig(width_profile=profile))
     L = body.length
     assert L == pytest.approx(4 * math.pi)
-    w = np.array([2 * kk_half_width(s, L) for s in body.s_lat])
+    w = np.array([2 * kk_half_width(s, L, WH[profile]) for s in body.s_lat])
     assert np.max(np.abs(body.w_lat - w)) < 1e-12
     assert np.all(body.w_lat[1:-1] > 0) and body.w_lat[0] == 0 and body.w_lat[-1] == pytest.approx(0, abs=1e-15)
     X = body.X0
@@ -72,14 +81,32 @@ def test_widths(body):
     assert np.allclose(X[body.right, 1] - X[body.midline[::2], 1], -w / 2, atol=1e-12)
     assert np.allclose(X[body.left, 0], X[body.midline[::2], 0])
     assert np.allclose(np.diff(X[body.left, 0]), L / 320)
-    assert body.w_max == pytest.approx(0.08 * L, rel=1e-9)
+    assert body.w_max == pytest.approx(2 * WH[profile], rel=1e-9)
     assert np.allclose(body.taper, body.config.width_of(body.s_muscle) / body.w_max)
     assert np.allclose(body.L0, np.hypot(np.diff(X[body.left, 0]), np.diff(X[body.left, 1])))
 
 
+def test_thin_body_is_the_authors(body):
+    """The default body is the one of the authors' analysis code (tytell/neuromech,
+    CFD/makeforcecoefs.m): greatest width ('height') 0.2906 cm and perimeter 25.3203 cm, each
+    within 1 %; the perimeter measured their way, through the nodes (tip, one side, tail tip,
+    the other side), and along the smooth outline; each lateral pair opposite a midline node."""
+    assert body.config.width_profile == "thin"
+    assert body.w_max == pytest.approx(0.2906, rel=0.01)
+    assert B.node_outline_perimeter(body) == pytest.approx(25.3203, rel=0.01)
+    assert body.perimeter == pytest.approx(25.3203, rel=0.01)
+    # the wide profile's perimeter is 1.7 % longer: the 1 % test tells the two apart
+    wide = B.build_body(B.BodyConfig(width_profile="wide"))
+    assert B.node_outline_perimeter(wide) > 1.015 * 25.3203
+    X = body.X0
+    assert np.array_equal(X[body.left, 0], X[body.midline[::2], 0])
+    assert np.array_equal(X[body.right, 0], X[body.midline[::2], 0])
+
+
 def test_area_mass_perimeter(body):
     L = body.length
-    wh, sb, st, wt = 0.04 * L, 0.04 * L, 0.95 * L, 0.01 * L
+    wh = WH["thin"]
+    sb, st, wt = wh, 0.95 * L, wh / 4
     half = math.pi * wh ** 2 / 4 + (st - sb) * (wh - (wh - wt) / 3) + wt * (L - st) / 2
     assert body.area == pytest.approx(2 * half, rel=1e-6)
     assert body.mass == pytest.approx(body.area)  # rho = 1
@@ -138,7 +165,7 @@ def test_muscle_drive_tension(body):
     muscle[d.links[d.active_index]] = True
     assert np.all(T[~muscle] == 0)
     assert np.allclose(T[d.links[d.active_index]], d.Fmax * d.taper[d.active_index] * Pc)
-    assert d.Fmax == pytest.approx(A.P0_CGS * body.w_max / 4)   # the calibrated default (activation docstring)
+    assert d.Fmax == pytest.approx(0.4 * A.P0_CGS * body.w_max / 6)   # the thin body's calibrated default (activation.FMAX_FACTOR)
     # a contracting left side bends the body towards the left (+y): positive curvature
     st = body.structure
     Tl = np.zeros(st.n_links)
@@ -169,11 +196,12 @@ def test_bending_symmetric(body, bent):
     assert np.allclose(other["EI_measured"][m], bent["EI_measured"][m], rtol=1e-6)
 
 
-def test_calibrate_reproduces_defaults():
-    cfg = B.calibrate(B.BodyConfig(c_lat=0.6, lat_exponent=0.2))
-    d = B.BodyConfig()
-    assert cfg.c_lat == pytest.approx(d.c_lat, rel=0.01)
-    assert cfg.lat_exponent == pytest.approx(d.lat_exponent, abs=0.01)
+@pytest.mark.parametrize("profile", ["thin", "wide"])
+def test_calibrate_reproduces_defaults(profile):
+    cfg = B.calibrate(B.BodyConfig(width_profile=profile, c_lat=0.6, lat_exponent=0.2))
+    c_lat, lat_exponent = B.BodyConfig(width_profile=profile).lateral_constants()
+    assert cfg.c_lat == pytest.approx(c_lat, rel=0.01)
+    assert cfg.lat_exponent == pytest.approx(lat_exponent, abs=0.01)
 
 
 # ----------------------------------------------------------------------------- activation
@@ -255,6 +283,8 @@ def test_drive_stimulus_matches_wave(body):
     ({"head_passive": 1.5}, "head_passive"),
     ({"width_floor": -0.1}, "width_floor"),
     ({"width": 3.0}, "width"),
+    ({"width_profile": "round"}, "width_profile"),
+    ({"c_lat": 0.0}, "c_lat"),
 ])
 def test_bad_config(kw, word):
     with pytest.raises(LampreyError, match=word):
@@ -400,15 +430,16 @@ def _prestressed(body, tension):
     return X, T
 
 
-def test_the_compressed_spine_buckles_without_node_scale_bending(body):
-    """Why SpineBending exists. The muscles' tension on the sides (here 0.5·Fmax·taper on every
-    active link of both sides, dyn/cm; Fmax ≈ 1.53e5, the study's) compresses the spine by about
-    2 %; the tangent stiffness of the body in that equilibrium (links and tensions,
+def test_the_compressed_spine_buckles_without_node_scale_bending():
+    """Why SpineBending exists, on the wide body (width_profile 'wide'), for which it was made.
+    The muscles' tension on the sides (here 0.5·Fmax·taper on every active link of both sides,
+    dyn/cm; Fmax ≈ 1.53e5, the wide body's) compresses the spine by about 2 %; the tangent stiffness of the body in that equilibrium (links and tensions,
     Structure.stiffness_matrix) then has hundreds of negative modes, mostly spine motion normal to
     the body: the spine buckles. SpineBending with c = 0.01 leaves none (eigenvalues above −1e-9
     of the largest: the three rigid modes' round-off)."""
     import scipy.linalg as sl
 
+    body = B.build_body(B.BodyConfig(width_profile="wide"))
     X, T = _prestressed(body, 0.5)
     st = body.structure
     strain = st.link_lengths(X)[body.links["midline"]] / st.link_R[body.links["midline"]] - 1.0

@@ -427,12 +427,12 @@ def test_hydro_records_are_what_the_book_says():
                 assert c["shape_frames"] == t.size and t[0] == 0.0 and c["T_s"] <= t[-1] + 1e-9, name
                 assert c["amp_L"] == pytest.approx(0.5 * envelope(src)[1][-1], rel=1e-12), name
             if "shape_nodes_from" in c:
-                # every node's recorded motion: the named file's frames, from t = 0, of build_body()'s nodes
-                from lampreyib.body import build_body
+                # every node's recorded motion: the named file's frames, from t = 0, of the wide body's nodes
+                from lampreyib.body import BodyConfig, build_body
 
                 with np.load(os.path.join(os.path.dirname(FIGURES), c["shape_nodes_from"])) as d:
                     t, X, X0 = d["t"], d["X"], d["X0"]
-                b = build_body().X0
+                b = build_body(BodyConfig(width_profile="wide")).X0
                 assert X.shape == (t.size, b.shape[0], 2) and c["shape_frames"] == t.size and t[0] == 0.0, name
                 assert np.allclose(X0 - X0.mean(0), b - b.mean(0), rtol=0, atol=1e-9), name
 
@@ -524,7 +524,7 @@ def test_finer_grid_variants_change_one_entry_each():
     configuration dev/swimming/sweep_nx1024_cbs.json with that entry (Fmax as the stated multiple
     of the default), and equal to its own dev/swimming configuration file; it carries provenance."""
     from lampreyib.activation import default_fmax
-    from lampreyib.body import build_body
+    from lampreyib.body import BodyConfig, build_body
     from lampreyib.store import Run
 
     root = _sweep137.VARIANT_ROOT
@@ -540,7 +540,7 @@ def test_finer_grid_variants_change_one_entry_each():
         r = Run(d)
         got = _flat(r.config)
         want = dict(base)
-        want[key] = value * default_fmax(build_body()) if key == ("activation", "Fmax") else value
+        want[key] = value * default_fmax(build_body(BodyConfig(width_profile="wide"))) if key == ("activation", "Fmax") else value
         assert set(got) == set(want), name
         for k in want:
             assert got[k] == want[k] or (isinstance(want[k], float) and math.isclose(got[k], want[k], rel_tol=1e-12)), \
