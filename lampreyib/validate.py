@@ -14,9 +14,11 @@ cylinder      flow past a fixed circular cylinder at Re = 100 in a periodic chan
               Braza et al. 1986). Checkpointed to runs/validation/NAME.ckpt.npz when --out is given, resumable.
 stability     the measured stiff-link stability limit on dt against the ARPACK estimate
               2 sqrt(ρ/λmax(J P S K)) of :func:`lampreyib.ibsolver.stiffness_dt_limit`.
+body-stability  the same for the lamprey body (thin and wide) on the paper profile's grids.
 
 Units: each case is nondimensional (ρ = 1, the velocity and length scales = 1) unless stated.
 """
+import copy
 import json
 import os
 import sys
@@ -27,7 +29,7 @@ import numpy as np
 from .errors import LampreyError
 from .fluid import FluidSolver, Grid, default_fft, fringe_force, taylor_green
 
-CASES = ("taylor-green", "membrane", "cylinder", "stability")
+CASES = ("taylor-green", "membrane", "cylinder", "stability", "body-stability")
 
 PUBLISHED_CYLINDER = [
     {"source": "Lai & Peskin 2000 (IB)", "St": 0.165, "Cd": 1.4473},
@@ -455,6 +457,65 @@ def stability_case(size="full"):
 # ----------------------------------------------------------------------------------------
 
 
+def _swimmer_stable(cfg, dt, steps):
+    from .swimmer import Swimmer
+
+    c = copy.deepcopy(cfg)
+    c.numerics.dt = float(dt)
+    sw = Swimmer(c, check_dt=False)
+    try:
+        for _ in range(steps):
+            sw.step()
+    except LampreyError:
+        return False
+    return True
+
+
+def body_stability_case(size="full"):
+    """The stiff-link limit of the passive lamprey body in the fluid, measured against the ARPACK
+    estimate the swimmer checks at start-up: each named body (thin, wide) on the paper profile's
+    domain at h = L/68 and L/137 (small: the thin body on a 256-cell grid), with the profiles'
+    spine bending, no muscle force (Fmax = 1e-9 dyn/cm) and no link damping, the nodes displaced by 1e-3 h at t = 0;
+    dt bisected between stable and unstable (a run is unstable when it stops with a blow-up
+    within 300 steps)."""
+    from .config import profile
+    from .swimmer import Swimmer
+
+    cases = [("thin", 256)] if size == "small" else [(w, n) for w in ("thin", "wide") for n in (512, 1024)]
+    rows = []
+    for width, nx in cases:
+        cfg = profile("paper", "0000")
+        cfg.body = {"width_profile": width}
+        cfg.fluid.nx = nx
+        cfg.activation.Fmax = 1e-9   # dyn/cm: no muscle force to speak of (Fmax must be > 0)
+        cfg.numerics.muscle_rate_filter_s = 0.0
+        cfg.numerics.link_damping_s = 0.0
+        cfg.numerics.perturb_nodes_h = 1e-3
+        cfg.numerics.perturb_seed = 1
+        cfg.numerics.dt = 1e-7
+        dtc = Swimmer(cfg).dt_limit
+        steps = 300
+        lo, hi = 0.8 * dtc, 1.25 * dtc
+        if not _swimmer_stable(cfg, lo, steps):
+            lo = 0.3 * dtc
+        while _swimmer_stable(cfg, hi, steps):
+            hi *= 1.5
+        for _ in range(5 if size == "small" else 6):
+            mid = 0.5 * (lo + hi)
+            if _swimmer_stable(cfg, mid, steps):
+                lo = mid
+            else:
+                hi = mid
+        rows.append({"width_profile": width, "nx": nx, "h_L": cfg.fluid.Lx_L / nx, "dt_limit_estimate": dtc,
+                     "dt_measured_stable": lo, "dt_measured_unstable": hi,
+                     "measured_over_estimate": 0.5 * (lo + hi) / dtc, "steps_per_trial": steps})
+    return {"case": "body-stability", "size": size, "rows": rows,
+            "ratio_measured_over_estimate": [r["measured_over_estimate"] for r in rows],
+            "config": {"body": "the passive body (activation.Fmax = 1e-9 dyn/cm), spine_bending_c of the profiles, "
+                               "no link damping, nodes displaced by 1e-3 h (seed 1)",
+                       "criterion": "no LampreyError within 300 steps"}}
+
+
 def run_case(case, size="full", out=None, log=None, cells_per_d=None, height=None, cfl=None):
     if case == "taylor-green":
         return taylor_green_case(size)
@@ -464,6 +525,8 @@ def run_case(case, size="full", out=None, log=None, cells_per_d=None, height=Non
         return cylinder_case(size, out=out, log=log, cells_per_d=cells_per_d, height=height, cfl=cfl)
     if case == "stability":
         return stability_case(size)
+    if case == "body-stability":
+        return body_stability_case(size)
     raise LampreyError(f"unknown validation case {case!r}; expected one of {', '.join(CASES)}")
 
 
@@ -472,6 +535,7 @@ SUMMARY_KEYS = {
     "membrane": ("area_drift", "area_drift_max", "r_equilibrium_predicted", "r_final_mean", "radius_error"),
     "cylinder": ("St", "Cd", "Cl_amplitude", "grid", "dt", "wall_s"),
     "stability": ("ratio_measured_over_estimate",),
+    "body-stability": ("ratio_measured_over_estimate",),
 }
 
 
