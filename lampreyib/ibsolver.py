@@ -265,10 +265,19 @@ class IBIntegrator:
         nodes and the delta function: the grid receives S(M F) and the nodes move with
         Mᵀ J u. The swimmer's ``numerics.filament_smooth_h`` builds W as a Gaussian along each
         filament (:func:`lampreyib.body.filament_filter`). None: M = I.
+    scheme : 'explicit' (the scheme of this module's docstring, the reference) or 'implicit'
+        (the linearly implicit step of :mod:`lampreyib.implicit`: the structure's forces at the
+        step's midpoint and mean velocity, linearised, solved with the fluid by GMRES).
+    linearization : (implicit) the object giving the forces and their derivatives
+        (:class:`lampreyib.implicit.ImplicitCoupling`); None: the structure's own
+        (:class:`lampreyib.implicit.StructureLinearization`; a ``force_fn`` then needs one).
+    implicit_options : (implicit) keyword arguments of :class:`lampreyib.implicit.ImplicitCoupling`
+        (tol, maxiter, precond, precond_every, radius_h).
     """
 
     def __init__(self, fluid, structure=None, X=None, kind="peskin4", force_fn=None, body_force=None,
-                 max_cfl=1.0, max_strain=1.0, strain_every=10, backend=None, node_filter=None):
+                 max_cfl=1.0, max_strain=1.0, strain_every=10, backend=None, node_filter=None,
+                 scheme="explicit", linearization=None, implicit_options=None):
         if not isinstance(fluid, FluidSolver):
             raise LampreyError(f"fluid must be a FluidSolver, got {type(fluid).__name__}")
         self.fluid = fluid
@@ -311,6 +320,19 @@ class IBIntegrator:
         self.F = np.zeros_like(self.X)  # the last force applied (at X^{n+1/2})
         self.X_half = self.X.copy()
         self.U = np.zeros_like(self.X)  # node velocity over the last step
+        from .implicit import SCHEMES, ImplicitCoupling, StructureLinearization
+
+        if scheme not in SCHEMES:
+            raise LampreyError(f"unknown coupled scheme {scheme!r}: use one of {', '.join(map(repr, SCHEMES))}")
+        self.scheme = scheme
+        self.implicit = None
+        if scheme == "implicit":
+            if linearization is None:
+                if force_fn is not None or structure is None:
+                    raise LampreyError("the implicit scheme needs a linearization of the forces (a force_fn alone "
+                                       "gives no derivatives)")
+                linearization = StructureLinearization(structure)
+            self.implicit = ImplicitCoupling(self, linearization, **(implicit_options or {}))
 
     # -- convenience -------------------------------------------------------------------
     @property
@@ -352,6 +374,8 @@ class IBIntegrator:
         dt = float(dt)
         if not (dt > 0.0 and np.isfinite(dt)):
             raise LampreyError(f"dt must be positive and finite, got {dt!r}")
+        if self.implicit is not None:
+            return self.implicit.step(dt)
         fl = self.fluid
         g = self.grid
         h = g.h
@@ -474,6 +498,9 @@ class IBIntegrator:
         if self.structure is not None:
             for k, v in self.structure.state().items():
                 d["structure_" + k] = v
+        if self.implicit is not None:
+            for k, v in self.implicit.state_dict().items():
+                d["implicit_" + k] = v
         return d
 
     def load_state(self, d):
@@ -495,6 +522,11 @@ class IBIntegrator:
                 for k in ("link_a", "link_b", "link_K", "link_R", "link_kind", "target_node", "target_pos",
                           "target_K", "X"):
                     setattr(self.structure, k, getattr(s, k))
+        if self.implicit is not None:
+            st = {k[9:]: d[k] for k in d.keys() if k.startswith("implicit_")}
+            if not st:
+                raise LampreyError("the saved state is of an explicit run; this integrator is implicit")
+            self.implicit.load_state(st)
 
     def save(self, path):
         np.savez(path, **self.state_dict())

@@ -1,0 +1,641 @@
+r"""The linearly implicit coupled step (``numerics.scheme = "implicit"``): the structure's forces
+taken at the step's own midpoint and mean velocity, linearised about the predictor, and solved
+together with the fluid's response by a preconditioned Krylov method (Newren, Fogelson, Guy &
+Kirby 2007; Ceniceros, Fisher & Roma 2009).
+
+The explicit step (:mod:`lampreyib.ibsolver`) evaluates the force at the predictor
+X^{n+½} = X^n + (Δt/2) U^n with the predictor velocity U^n = J(X^n) u^n. Here::
+
+    U^n      = J(X^n) u^n,   X^{n+½} = X^n + (Δt/2) U^n                  predictor (as explicit)
+    u^{n+1}  = H[r^n + S F / ρ]                                          the fluid step (as explicit)
+    Ū        = J(X^{n+½}) (u^n + u^{n+1}) / 2,   X^{n+1} = X^n + Δt Ū     the nodes (as explicit)
+    F        = F(X̄, Ū) linearised about (X^{n+½}, U^n), X̄ = X^n + (Δt/2) Ū = (X^n + X^{n+1})/2:
+             = F₀ − Q D W,   W = Ū − U^n,   D = (Δt/2) 𝒦 + 𝒞
+
+H: the fluid's solve (Crank–Nicolson viscosity and exact projection, linear in its right-hand
+side r), r^n: the explicit right-hand side (AB2 advection, the explicit half of the viscous
+term, any body force). F₀ = F(X^{n+½}, U^n), 𝒦 = −∂F/∂X (the links' tangent stiffness
+:meth:`lampreyib.structure.Structure.stiffness_matrix`, the spine's bending, the muscles'
+∂F/∂L) and 𝒞 = −∂F/∂V (the muscles' force–velocity factor and any link damping, a damper
+on the nodes). Q removes the net torque of the linear correction (for a free structure): the
+exact force of internal links at any positions is free of net force and torque, but its
+linearisation, spread at X^{n+½}, carries a torque of second order (δX × F₀); Q subtracts it
+as a rigid rotation field, so the fluid receives no net force and no net torque at every step.
+
+Since u^{n+1} is linear in F, Ū = U_b + 𝕄 F with U_b = J(u^n + H r^n)/2 and 𝕄 F = J H S F/(2ρ)
+(one spreading, one fluid solve and one interpolation per product), and W solves
+
+    (I + 𝕄 Q D) W = U_b + 𝕄 F₀ − U^n.
+
+It is solved by GMRES (right-preconditioned, so that the residual it reports is the true
+one), from the right-hand side computed with one fluid solve of r^n + S F₀/ρ. The
+preconditioner is I + 𝕄_loc D factorised by SuperLU: 𝕄_loc holds the node pairs within a
+few h of each other, 𝕄_loc,ij = T(X_i − X_j) from a table T of the grid's own response
+(the same solve H and delta kernel; one unit force at a few sub-cell positions, averaged) made
+once per grid and Δt. The node motion's stiff modes are at the grid scale, where that local
+mobility is close to the true one; the far field it leaves out acts on smooth modes, on which
+D is small. The factorisation is kept for ``precond_every`` steps (or until a solve needs
+many more iterations than the first one after it was made), and the positions and D it was made
+from are part of the saved state, so a resumed run rebuilds the same one.
+
+With the solved W the fluid is advanced exactly as in the explicit step with the force F, and
+the nodes move with the interpolated mean of the old and new velocities; so the power the
+nodes put into the fluid is F · Ū, step by step, whatever the solver's tolerance. The
+solver's tolerance only decides how close F is to the implicit force. For a linear
+structure in an inviscid fluid the step is the implicit midpoint rule of the coupled system,
+which conserves its energy (no growth at any Δt); the fluid's viscosity damps it.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from . import ib
+from .errors import LampreyError
+from .fluid import PAGE_OFFSETS, _fluid, placed, spectral_solve_numpy
+
+__all__ = ["FluidResponse", "fgmres", "GridMobility", "interp_matrix", "ImplicitCoupling", "StructureLinearization",
+           "link_gradient", "SCHEMES"]
+
+#: the coupled schemes of ``numerics.scheme``
+SCHEMES = ("explicit", "implicit")
+
+
+def _openblas_libs():
+    """The OpenBLAS libraries loaded by NumPy and SciPy (their own copies), as ctypes handles
+    with ``openblas_set_num_threads_local``; empty where there are none."""
+    import ctypes
+
+    libs = []
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower() and ln.rstrip().endswith(".so")
+                            or ("openblas" in ln.lower() and ".so" in ln.split()[-1])})
+    except OSError:
+        return libs
+    for path in paths:
+        try:
+            lib = ctypes.CDLL(path)
+            f = lib.openblas_set_num_threads_local
+        except (OSError, AttributeError):
+            continue
+        f.restype = ctypes.c_int
+        f.argtypes = [ctypes.c_int]
+        libs.append(f)
+    return libs
+
+
+class _OneBLASThread:
+    """A context in which the BLAS of NumPy and SciPy run on one thread. The preconditioner's
+    dense factorisation and products are small (a few hundred to a few thousand rows); on a
+    machine whose cores are busy, OpenBLAS's threads made them tens of times slower (an LU of
+    300 rows: 0.4 s instead of 6 ms), and a run of the study is one core's work anyway."""
+
+    _libs = None
+
+    def __enter__(self):
+        if _OneBLASThread._libs is None:
+            import scipy.linalg  # noqa: F401  (loads SciPy's OpenBLAS)
+
+            _OneBLASThread._libs = _openblas_libs()
+        self._old = [f(1) for f in _OneBLASThread._libs]
+        return self
+
+    def __exit__(self, *exc):
+        for f, n in zip(_OneBLASThread._libs, self._old):
+            f(n)
+        return False
+
+
+class FluidResponse:
+    """The fluid solve H of :class:`lampreyib.fluid.FluidSolver` applied to any right-hand side,
+    on the solver's own spectral factors and FFT plans, without touching its state: the new
+    velocity of ``end_step`` is H of the right-hand side it is given (compiled: in
+    streamfunction form, the same calls as ``end_step``)."""
+
+    def __init__(self, fluid):
+        self.fl = fluid
+        shp = fluid.grid.shape
+        self.ru = placed(shp, PAGE_OFFSETS["ru"])
+        self.rv = placed(shp, PAGE_OFFSETS["rv"])
+        self._w = placed(shp, PAGE_OFFSETS["w"])
+        self.u = placed(shp, PAGE_OFFSETS["u"])
+        self.v = placed(shp, PAGE_OFFSETS["v"])
+        self._dt = None
+
+    def _factors(self, dt):
+        fl, g = self.fl, self.fl.grid
+        if self._dt != dt:
+            nk = g.nx // 2 + 1
+            S = np.empty((g.ny, nk))
+            Q = np.empty((g.ny, nk))
+            _fluid.spectral_factors(g.ax, g.ay, 1.0 / dt, 0.5 * fl.nu, S, Q)
+            self._P = Q * (fl.fft.scale / (g.h * g.h))
+            self._mean = float(S[0, 0]) / (g.nx * g.ny)
+            self._dt = dt
+
+    def solve(self, ru, rv, dt):
+        """(u, v) = H(ru, rv) for the step dt; arrays of this object, overwritten by the next call."""
+        fl = self.fl
+        if fl.backend == "cython":
+            self._factors(dt)
+            su, sv = _fluid.curl_rhs(ru, rv, self._w)
+            wh = fl.fft.forward1(self._w)
+            _fluid.spectral_scale(wh, self._P)
+            psi = fl.fft.inverse1(wh, self._w)
+            if psi is not self._w:   # scipy.fft's inverse returns a new array
+                self._w[...] = psi
+            _fluid.velocity_from_psi(self._w, self.u, self.v, su * self._mean, sv * self._mean)
+            return self.u, self.v
+        g = fl.grid
+        uh, vh = fl.fft.forward(ru, rv)
+        uh, vh = spectral_solve_numpy(uh, vh, g.ax, g.ay, 1.0 / dt, 0.5 * fl.nu)
+        u, v = fl.fft.inverse(uh, vh)
+        self.u[...] = u
+        self.v[...] = v
+        return self.u, self.v
+
+
+def fgmres(matvec, b, psolve=None, tol=1e-6, maxiter=50, x0=None):
+    """Right-preconditioned (flexible) GMRES without restarts: x ≈ A⁻¹ b with ‖b − A x‖ ≤
+    tol ‖b‖, A given by ``matvec``, the preconditioner by ``psolve`` (≈ A⁻¹; None: none).
+    Arnoldi by classical Gram–Schmidt, twice. Returns (x, iterations, relative residual,
+    converged). Deterministic: the same inputs give the same bits."""
+    b = np.asarray(b, dtype=np.float64)
+    n = b.size
+    bnorm = float(np.linalg.norm(b))
+    x = np.zeros(n) if x0 is None else np.array(x0, dtype=np.float64)
+    if bnorm == 0.0:
+        return np.zeros(n), 0, 0.0, True
+    r = b - matvec(x) if x0 is not None else b.copy()
+    beta = float(np.linalg.norm(r))
+    target = tol * bnorm
+    if beta <= target:
+        return x, 0, beta / bnorm, True
+    m = max(1, int(maxiter))
+    V = np.empty((m + 1, n))
+    Z = np.empty((m, n))
+    H = np.zeros((m + 1, m))
+    cs = np.zeros(m)
+    sn = np.zeros(m)
+    g = np.zeros(m + 1)
+    g[0] = beta
+    V[0] = r / beta
+    res = beta
+    k = 0
+    for j in range(m):
+        z = V[j] if psolve is None else psolve(V[j])
+        Z[j] = z
+        w = matvec(z)
+        Vj = V[: j + 1]
+        h = Vj @ w
+        w = w - h @ Vj
+        h2 = Vj @ w
+        w -= h2 @ Vj
+        h += h2
+        hn = float(np.linalg.norm(w))
+        col = np.empty(j + 2)
+        col[: j + 1] = h
+        col[j + 1] = hn
+        for i in range(j):   # the earlier rotations
+            a, c = col[i], col[i + 1]
+            col[i], col[i + 1] = cs[i] * a + sn[i] * c, -sn[i] * a + cs[i] * c
+        d = math.hypot(col[j], col[j + 1])
+        if d == 0.0:
+            cs[j], sn[j] = 1.0, 0.0
+        else:
+            cs[j], sn[j] = col[j] / d, col[j + 1] / d
+        col[j], col[j + 1] = d, 0.0
+        H[: j + 2, j] = col
+        g[j + 1] = -sn[j] * g[j]
+        g[j] = cs[j] * g[j]
+        res = abs(g[j + 1])
+        k = j + 1
+        if res <= target or hn == 0.0:
+            break
+        V[j + 1] = w / hn
+    y = np.zeros(k)
+    R = H[:k, :k]
+    for i in range(k - 1, -1, -1):   # back substitution (R upper triangular)
+        s = g[i] - R[i, i + 1:k] @ y[i + 1:k]
+        y[i] = s / R[i, i] if R[i, i] != 0.0 else 0.0
+    x = x + y @ Z[:k]
+    return x, k, res / bnorm, bool(res <= target)
+
+
+def link_gradient(X, a, b, n_nodes):
+    """The (2N × m) sparse matrix G whose column i is the link's force direction on its nodes:
+    +n_i at node a_i, −n_i at node b_i (n = (X_b − X_a)/|X_b − X_a|). A tension T_i along
+    every link puts the force G T on the nodes, and the links' length rates are −Gᵀ V."""
+    d = X[b] - X[a]
+    L = np.hypot(d[:, 0], d[:, 1])
+    n = np.divide(d, L[:, None], out=np.zeros_like(d), where=(L > 0)[:, None])
+    m = a.size
+    cols = np.repeat(np.arange(m), 4)
+    rows = np.column_stack((2 * a, 2 * a + 1, 2 * b, 2 * b + 1)).ravel()
+    vals = np.column_stack((n[:, 0], n[:, 1], -n[:, 0], -n[:, 1])).ravel()
+    return sp.csr_matrix((vals, (rows, cols)), shape=(2 * n_nodes, m))
+
+
+class StructureLinearization:
+    """The linearisation of a plain :class:`lampreyib.structure.Structure` (links and targets):
+    F₀ = F(X), 𝒦 = its tangent stiffness, no velocity dependence. ``extra_K``: a constant
+    stiffness of forces added by ``extra_force(X, F)`` (e.g. a spine's bending)."""
+
+    def __init__(self, structure, extra_force=None, extra_K=None):
+        self.structure = structure
+        self.extra_force = extra_force
+        self.extra_K = extra_K
+        self.free = structure.n_targets == 0
+
+    def linearize(self, t, X, V):
+        F = self.structure.forces(X)
+        K = self.structure.stiffness_matrix(X)
+        if self.extra_force is not None:
+            self.extra_force(X, F)
+        if self.extra_K is not None:
+            K = K + self.extra_K
+        return F, K, None
+
+    def commit(self, t, X, V, W, F):
+        pass
+
+
+def interp_matrix(idx, w, ny, nx):
+    """The interpolation J of the MAC stencils ``idx`` (4, N), ``w`` (4, N, 4) of
+    :func:`lampreyib._ib.mac_stencil` as a sparse (2N × 2 ny nx) matrix: row 2k + c is node k's
+    component c, column c·ny·nx + j·nx + i the grid value of component c at [j, i]. Spreading
+    is its transpose divided by h²."""
+    N = idx.shape[1]
+    G = ny * nx
+    a = np.arange(4)
+    rows, cols, vals = [], [], []
+    for c in range(2):
+        ix = (idx[2 * c][:, None, None] + a[None, None, :]) % nx
+        iy = (idx[2 * c + 1][:, None, None] + a[None, :, None]) % ny
+        wt = w[2 * c][:, None, :] * w[2 * c + 1][:, :, None]
+        rows.append(np.broadcast_to((2 * np.arange(N) + c)[:, None, None], wt.shape).ravel())
+        cols.append((c * G + iy * nx + ix).ravel())
+        vals.append(wt.ravel())
+    return (np.concatenate(rows), np.concatenate(cols), np.concatenate(vals))
+
+
+class GridMobility:
+    r"""The preconditioner of the implicit step: I + 𝕄 D inverted exactly at the positions and
+    D it is built from. H is translation invariant on the periodic grid, so its restriction
+    H_t to the grid values that the nodes' stencils touch (a band along the body) is a dense
+    matrix read from the response to one impulse per velocity component (:meth:`kernel`,
+    once per Δt). With J_t, S_t = J_tᵀ/h² the interpolation and spreading on those values,
+    𝕄 = J_t H_t S_t / (2ρ) exactly (no node filter), and by the Woodbury identity
+
+        (I + 𝕄 D)⁻¹ = I − J_t H̃_t (I + S_t D J_t H̃_t)⁻¹ S_t D,   H̃_t = H_t / (2ρ),
+
+    a dense LU of the size of the touched band (a few hundred to a few thousand values)
+    rather than of the nodes' 2N unknowns."""
+
+    def __init__(self, response, kind):
+        self.resp = response
+        self.kind = kind
+        self._dt = None
+
+    def kernel(self, dt):
+        if self._dt != dt:
+            r = self.resp
+            k = {}
+            for c in range(2):
+                r.ru.fill(0.0)
+                r.rv.fill(0.0)
+                (r.ru if c == 0 else r.rv)[0, 0] = 1.0
+                u, v = r.solve(r.ru, r.rv, dt)
+                k[(0, c)] = u.copy()
+                k[(1, c)] = v.copy()
+            self._k = k
+            self._dt = dt
+        return self._k
+
+    def build(self, Xd, D, dt, kcode, rho):
+        """The preconditioner's solve z ≈ (I + 𝕄 D)⁻¹ r for node positions Xd (where the delta
+        function sees the nodes) and the sparse D."""
+        import scipy.linalg as sla
+
+        g = self.resp.fl.grid
+        ny, nx, h = g.ny, g.nx, g.h
+        G = ny * nx
+        N = Xd.shape[0]
+        idx = np.empty((4, N), np.int64)
+        w = np.empty((4, N, 4))
+        ib._ib.mac_stencil(np.ascontiguousarray(Xd), h, kcode, ny, nx, idx, w)
+        rows, cols, vals = interp_matrix(idx, w, ny, nx)
+        touched, col_t = np.unique(cols, return_inverse=True)
+        nt = touched.size
+        Jt = sp.csr_matrix((vals, (rows, col_t)), shape=(2 * N, nt))
+        St = (Jt.T * (1.0 / (h * h))).tocsr()
+        k = self.kernel(dt)
+        comp = touched // G
+        p = touched % G
+        jy, ix = p // nx, p % nx
+        Ht = np.empty((nt, nt))
+        for c in range(2):
+            m1 = np.flatnonzero(comp == c)
+            for c2 in range(2):
+                m2 = np.flatnonzero(comp == c2)
+                dy = (jy[m1][:, None] - jy[m2][None, :]) % ny
+                dx = (ix[m1][:, None] - ix[m2][None, :]) % nx
+                Ht[np.ix_(m1, m2)] = k[(c, c2)][dy, dx]
+        Ht *= 0.5 / rho
+        SD = (St @ D).tocsr()
+        B = (SD @ Jt) @ Ht
+        B[np.diag_indices(nt)] += 1.0
+        lu = sla.lu_factor(B, check_finite=False)
+        JH = np.asarray(Jt @ Ht)
+
+        def solve(rr):
+            return rr - JH @ sla.lu_solve(lu, SD @ rr, check_finite=False)
+
+        self.n_touched = nt
+        return solve
+
+
+def _perp_flat(X):
+    r = X - X.mean(axis=0)
+    return np.column_stack((-r[:, 1], r[:, 0])).ravel()
+
+
+class ImplicitCoupling:
+    """The implicit step of an :class:`lampreyib.ibsolver.IBIntegrator` (module docstring).
+
+    linearization : an object with ``linearize(t, X, V) -> (F₀, 𝒦, 𝒞)`` (F₀ (N, 2); 𝒦 = −∂F/∂X
+        and 𝒞 = −∂F/∂V sparse (2N × 2N), either may be None) evaluated without advancing any
+        state of its own, ``commit(t, X̄, Ū, W, F)`` called once the step is done (X̄ the mean
+        of the old and new positions, Ū the nodes' mean velocity, W = Ū − U^n, F the force
+        applied), where it advances its state, and ``free`` (whether the structure is free, so
+        that its net torque is kept zero).
+    tol, maxiter : GMRES's relative tolerance and most iterations per step.
+    precond : 'grid' (:class:`GridMobility`, exact where it is built), or 'none'.
+    precond_every : steps between rebuilds of the preconditioner (it is also rebuilt when a
+        solve needs more than twice the iterations of the first solve after a rebuild, and 4).
+    """
+
+    def __init__(self, integrator, linearization, tol=1e-6, maxiter=60, precond="grid", precond_every=1):
+        if precond not in ("grid", "none"):
+            raise LampreyError(f"precond must be 'grid' or 'none', got {precond!r}")
+        if not (tol > 0 and tol < 1):
+            raise LampreyError(f"the Krylov tolerance must be in (0, 1), got {tol!r}")
+        self.it = integrator
+        self.lin = linearization
+        self.tol = float(tol)
+        self.maxiter = int(maxiter)
+        self.precond = precond
+        self.precond_every = max(1, int(precond_every))
+        self.resp = FluidResponse(integrator.fluid)
+        self._gm = GridMobility(self.resp, integrator.kind)
+        self._pc = None
+        # the preconditioner's inputs (saved with the state so that a resumed run rebuilds it)
+        self.pc_X = None
+        self.pc_D = None
+        self.pc_dt = 0.0
+        self.pc_step = -1
+        self.pc_iters = 0
+        self.last_iters = 0
+        self.last_residual = 0.0
+        self.iterations = 0       # cumulative Krylov iterations
+        self.solves = 0           # steps solved
+        self.pc_builds = 0
+
+    # -- products ------------------------------------------------------------------------
+    def _spread(self, F, out_u, out_v):
+        it = self.it
+        g = it.grid
+        if it._fast:
+            idx, w = it._st[1]
+            ib._ib.spread_mac_stencil(idx, w, F, out_u, out_v, g.h, it._kcode)
+        else:
+            ib.spread_mac(self._Xh_d, F, g.shape, g.h, out_u=out_u, out_v=out_v, kind=it.kind, backend=it.backend)
+
+    def _interp_avg(self, u0, v0, u1, v1):
+        it = self.it
+        if it._fast:
+            U = np.empty_like(it.X)
+            idx, w = it._st[1]
+            ib._ib.interp_mac_avg_stencil(idx, w, u0, v0, u1, v1, U, it._kcode)
+            return U
+        return ib.interp_mac_avg(u0, v0, u1, v1, self._Xh_d, it.grid.h, kind=it.kind, backend=it.backend)
+
+    def _interp(self, u, v):
+        it = self.it
+        if it._fast:
+            U = np.empty_like(it.X)
+            idx, w = it._st[1]
+            ib._ib.interp_mac_stencil(idx, w, u, v, U, it._kcode)
+            return U
+        return ib.interp_mac(u, v, self._Xh_d, it.grid.h, kind=it.kind, backend=it.backend)
+
+    def _mobility(self, F, dt):
+        """𝕄 F = J H S F / (2ρ) at X^{n+½}, through the node filter if any."""
+        it, r = self.it, self.resp
+        nf = it.node_filter
+        Fs = F if nf is None else nf.forces(F, self._Xh)
+        Fs = np.ascontiguousarray(Fs * (0.5 / it.fluid.rho))
+        r.ru.fill(0.0)
+        r.rv.fill(0.0)
+        self._spread(Fs, r.ru, r.rv)
+        u, v = r.solve(r.ru, r.rv, dt)
+        U = self._interp(u, v)
+        return U if nf is None else nf.velocities(U, self._Xh)
+
+    # -- the preconditioner --------------------------------------------------------------
+    def _build_pc(self, X, D, dt):
+        it = self.it
+        nf = it.node_filter
+        Xd = X if nf is None else nf.positions(X)
+        self._pc = self._gm.build(Xd, D, dt, it._kcode, it.fluid.rho)
+        self.pc_builds += 1
+
+    def _ensure_pc(self, X, D, dt):
+        if self.precond == "none" or D is None:
+            return None
+        fl = self.it.fluid
+        stale = (self._pc is None or self.pc_dt != dt or fl.nstep - self.pc_step >= self.precond_every
+                 or self.last_iters > max(4, 2 * self.pc_iters))
+        if stale:
+            self.pc_X = np.array(X, copy=True)
+            self.pc_D = D.tocsr(copy=True)
+            self.pc_dt = dt
+            self.pc_step = fl.nstep
+            self._build_pc(self.pc_X, self.pc_D, dt)
+            self._fresh = True
+        return self._pc
+
+    # -- the step ------------------------------------------------------------------------
+    def step(self, dt):
+        """One implicit coupled step of the integrator (module docstring)."""
+        with _OneBLASThread():
+            return self._step(dt)
+
+    def _step(self, dt):
+        from .ibsolver import BlowUp
+
+        it = self.it
+        fl = it.fluid
+        g = it.grid
+        h = g.h
+        nf = it.node_filter
+        u0, v0 = fl.u, fl.v
+        have_nodes = it.n_nodes > 0
+        t_start, step_start = fl.t, fl.nstep
+        ru, rv, umax, vmax = fl.begin_step(dt)
+        cfl = (umax + vmax) * dt / h
+        if not (cfl <= it.max_cfl):
+            fl._dt_pending = None
+            if not np.isfinite(cfl):
+                it._fail(dt, "non-finite fluid velocity", np.nan, it._dt_hint(), t=t_start, step=step_start)
+            it._fail(dt, f"CFL number {cfl:.3g} above the limit {it.max_cfl:g} (max|u| = {umax:.4g}, "
+                     f"max|v| = {vmax:.4g})", cfl, "flow too fast for dt (reduce dt)", t=t_start, step=step_start)
+        try:
+            if it.body_force is not None:
+                it._fu.fill(0.0)
+                it._fv.fill(0.0)
+                it.body_force(u0, v0, it._fu, it._fv)
+                ru += it._fu * (1.0 / fl.rho)
+                rv += it._fv * (1.0 / fl.rho)
+            if have_nodes:
+                X = it.X
+                X_d = X if nf is None else nf.positions(X)
+                if it._fast:
+                    Up = np.empty_like(X)
+                    idx, w = it._st[0]
+                    ib._ib.mac_stencil(X_d, h, it._kcode, g.ny, g.nx, idx, w)
+                    ib._ib.interp_mac_stencil(idx, w, u0, v0, Up, it._kcode)
+                else:
+                    Up = ib.interp_mac(u0, v0, X_d, h, kind=it.kind, backend=it.backend)
+                if nf is not None:
+                    Up = nf.velocities(Up, X)
+                Xh = X + (0.5 * dt) * Up
+                if not np.isfinite(Xh.sum()):
+                    raise LampreyError("the interpolated node velocity is not finite")
+                self._Xh = Xh
+                self._Xh_d = Xh if nf is None else nf.positions(Xh)
+                if it._fast:
+                    idx, w = it._st[1]
+                    ib._ib.mac_stencil(self._Xh_d, h, it._kcode, g.ny, g.nx, idx, w)
+                th = fl.t + 0.5 * dt
+                F0, K, C = self.lin.linearize(th, Xh, Up)
+                F0 = np.ascontiguousarray(F0, dtype=np.float64)
+                if not np.isfinite(F0.sum()):
+                    raise LampreyError("the structure forces are not finite")
+                D = None
+                if K is not None:
+                    D = (0.5 * dt) * K
+                if C is not None:
+                    D = C if D is None else D + C
+                D = None if D is None else D.tocsr()
+                p = _perp_flat(Xh) if getattr(self.lin, "free", False) else None
+                pp = float(p @ p) if p is not None else 0.0
+
+                def QD(x):
+                    y = D @ x
+                    if p is not None and pp > 0:
+                        y -= p * (float(p @ y) / pp)
+                    return y
+
+                # right-hand side: U_b + 𝕄 F₀ − U^n from one solve of r^n + S F₀/ρ
+                r = self.resp
+                r.ru[...] = ru
+                r.rv[...] = rv
+                Fs = F0 if nf is None else nf.forces(F0, Xh)
+                self._spread(np.ascontiguousarray(Fs * (1.0 / fl.rho)), r.ru, r.rv)
+                ua, va = r.solve(r.ru, r.rv, dt)
+                Ub = self._interp_avg(u0, v0, ua, va)
+                if nf is not None:
+                    Ub = nf.velocities(Ub, Xh)
+                b = (Ub - Up).ravel()
+                if D is None or D.nnz == 0:
+                    W = b
+                    k, res, ok = 0, 0.0, True
+                else:
+                    self._fresh = False
+                    psolve = self._ensure_pc(Xh, D, dt)
+
+                    def matvec(x):
+                        return x + self._mobility(QD(x).reshape(-1, 2), dt).ravel()
+
+                    W, k, res, ok = fgmres(matvec, b, psolve, self.tol, self.maxiter)
+                    if self._fresh:
+                        self.pc_iters = k
+                self.last_iters, self.last_residual = k, res
+                self.iterations += k
+                self.solves += 1
+                if not ok:
+                    fl._dt_pending = None
+                    raise BlowUp(
+                        f"implicit step at t = {fl.t:.6g} s (step {fl.nstep}, dt = {dt:.4g} s): GMRES did not converge "
+                        f"in {k} iterations (relative residual {res:.3g} > tol {self.tol:g}) — likely cause: dt too "
+                        f"large for the linearised forces, or a structure driven unstable (raise krylov_maxiter or "
+                        f"reduce dt)", t=fl.t, step=fl.nstep, quantity="implicit solve", value=res)
+                F = F0 - (QD(W).reshape(-1, 2) if D is not None else 0.0)
+                F = np.ascontiguousarray(F)
+                Fs = F if nf is None else nf.forces(F, Xh)
+                Fs = np.ascontiguousarray(Fs * (1.0 / fl.rho))
+                if not np.isfinite(Fs.sum()):
+                    raise LampreyError("the implicit forces are not finite")
+                self._spread(Fs, ru, rv)
+        except BlowUp:
+            fl._dt_pending = None
+            raise
+        except LampreyError as exc:
+            fl._dt_pending = None
+            it._fail(dt, f"non-finite values ({exc})", np.nan, it._dt_hint())
+        finite = fl.end_step()
+        if not finite:
+            it._fail(dt, "non-finite fluid velocity", np.nan, it._dt_hint())
+        if have_nodes:
+            Ubar = self._interp_avg(u0, v0, fl.u, fl.v)
+            if nf is not None:
+                Ubar = nf.velocities(Ubar, Xh)
+            Xn = X + dt * Ubar
+            if not np.isfinite(Xn.sum()):
+                it._fail(dt, "non-finite node positions", np.nan, it._dt_hint())
+            Xbar = X + (0.5 * dt) * Ubar
+            self.lin.commit(th, Xbar, Ubar, Ubar - Up, F)
+            it.X = Xn
+            it.X_half = Xh
+            it.U = Ubar
+            it.F = F
+            if (it.max_strain is not None and it.structure is not None and it.structure.n_links
+                    and fl.nstep % it.strain_every == 0):
+                msg = it.structure.check_strain(it.X, it.max_strain)
+                if msg:
+                    it._fail(dt, f"link strain: {msg}", it.max_strain,
+                             "dt too large for the linearised forces, or forces too large for the links")
+        return it
+
+    # -- state ---------------------------------------------------------------------------
+    def state_dict(self):
+        d = {"pc_step": np.int64(self.pc_step), "pc_dt": np.float64(self.pc_dt), "pc_iters": np.int64(self.pc_iters),
+             "last_iters": np.int64(self.last_iters)}
+        if self.pc_X is not None:
+            d["pc_X"] = self.pc_X.copy()
+            d["pc_D_data"] = self.pc_D.data.copy()
+            d["pc_D_indices"] = self.pc_D.indices.astype(np.int64)
+            d["pc_D_indptr"] = self.pc_D.indptr.astype(np.int64)
+        return d
+
+    def load_state(self, d):
+        self.pc_step = int(d["pc_step"])
+        self.pc_dt = float(d["pc_dt"])
+        self.pc_iters = int(d["pc_iters"])
+        self.last_iters = int(d["last_iters"])
+        self._pc = None
+        if "pc_X" in d:
+            self.pc_X = np.array(d["pc_X"], dtype=np.float64)
+            n = 2 * self.pc_X.shape[0]
+            self.pc_D = sp.csr_matrix((np.array(d["pc_D_data"], dtype=np.float64),
+                                       np.array(d["pc_D_indices"]), np.array(d["pc_D_indptr"])), shape=(n, n))
+            if self.precond != "none":
+                with _OneBLASThread():
+                    self._build_pc(self.pc_X, self.pc_D, self.pc_dt)
+        else:
+            self.pc_X = self.pc_D = None
