@@ -49,6 +49,17 @@ def test_stability_small():
         assert 0.9 < x < 1.2, x
 
 
+def test_body_stability_small():
+    """The thin lamprey body's measured stiff-link dt limit (a 256-cell grid, passive body) is
+    within 0.9–1.2 of the ARPACK estimate the swimmer refuses a time step by; bisected to 1.4 %
+    of the estimate, and bracketed (stable below, unstable above)."""
+    r = validate.run_case("body-stability", "small")
+    (row,) = r["rows"]
+    assert row["width_profile"] == "thin" and row["nx"] == 256
+    assert row["dt_measured_stable"] < row["dt_measured_unstable"] <= row["dt_measured_stable"] + 0.015 * row["dt_limit_estimate"]
+    assert 0.9 < row["measured_over_estimate"] < 1.2, row
+
+
 def test_strouhal_from_a_sine():
     t = np.linspace(0, 50, 5001)
     St, n = validate.strouhal(t, 0.3 * np.sin(2 * np.pi * 0.17 * t + 0.4))
