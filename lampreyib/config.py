@@ -118,6 +118,13 @@ class NumericsConfig:
     #: the seed of that displacement (numpy's default_rng); used only where perturb_nodes_h > 0.
     #: Left out of the written configuration at 0.
     perturb_seed: int = field(default=0, metadata={"omit_default": True})
+    #: the coupled time step (lampreyib.ibsolver.IBIntegrator): 'explicit' (the structure's
+    #: forces at the predictor, every run before it; dt below the stiff-link limit) or 'implicit'
+    #: (lampreyib.implicit: the links' stiffness and the muscles' rate and length dependence
+    #: linearised about the predictor and solved with the fluid by GMRES; dt is not held to the
+    #: stiff-link limit, and the muscles need no rate filter, muscle_rate_filter_s = 0). Left
+    #: out of the written configuration at 'explicit'.
+    scheme: str = field(default="explicit", metadata={"omit_default": True})
 
 
 @dataclass
@@ -180,17 +187,26 @@ class SwimmerConfig:
     @classmethod
     def load(cls, path) -> "SwimmerConfig":
         p = Path(path)
+        if p.is_dir():
+            raise LampreyError(f"configuration {p} is a folder, not a file (write one with `lampreyib config`)")
         try:
-            d = json.loads(p.read_text())
+            d = json.loads(p.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise LampreyError(f"configuration file {p} not found") from None
+        except UnicodeDecodeError as exc:
+            raise LampreyError(f"configuration {p} is not UTF-8 text (byte {exc.start}); write it with "
+                               f"`lampreyib config` and edit it as text") from None
         except (OSError, json.JSONDecodeError) as exc:
             raise LampreyError(f"cannot read configuration {p}: {exc}") from None
         return cls.from_dict(d)
 
     def validate(self):
+        if not isinstance(self.code, str):
+            raise LampreyError(f"configuration code = {self.code!r}; expected a swimmer code such as 'VLWσ'")
         c = parse_code(self.code)
         self.code = c.name
+        if self.profile not in ("quick", "paper"):   # the profiles of profile()
+            raise LampreyError(f"configuration profile = {self.profile!r}; expected 'quick' or 'paper'")
         def num(section, name, v, lo=0.0, strict=True):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or \
                     (v <= lo if strict else v < lo):
@@ -201,7 +217,7 @@ class SwimmerConfig:
             obj = getattr(self, sec)
             for f in dataclasses.fields(obj):
                 v = getattr(obj, f.name)
-                if f.name in ("kernel", "fft", "kappa") or (f.name == "Fmax" and v is None):
+                if f.name in ("kernel", "fft", "kappa", "scheme") or (f.name == "Fmax" and v is None):
                     continue
                 num(sec, f.name, v, strict=f.name not in ("ramp_cycles", "head_x_L", "muscle_rate_filter_s", "link_damping_s", "muscle_rate_smooth_h",
                                                                     "lateral_spacing_c", "spine_bending_c", "filament_smooth_h",
@@ -213,9 +229,13 @@ class SwimmerConfig:
         if cw != 1.0 and self.numerics.filament_smooth_h > 0:
             raise LampreyError("configuration: numerics.coupling_width and numerics.filament_smooth_h cannot "
                                "both be set")
+        from .implicit import SCHEMES
+        if self.numerics.scheme not in SCHEMES:
+            raise LampreyError(f"configuration numerics.scheme = {self.numerics.scheme!r}; expected one of "
+                               f"{', '.join(map(repr, SCHEMES))}")
         ps = self.numerics.perturb_seed
-        if isinstance(ps, bool) or not isinstance(ps, int):
-            raise LampreyError(f"configuration numerics.perturb_seed = {ps!r}; expected an integer ≥ 0")
+        if isinstance(ps, bool) or not isinstance(ps, int) or not (0 <= ps < 2 ** 63):
+            raise LampreyError(f"configuration numerics.perturb_seed = {ps!r}; expected an integer in [0, 2^63)")
         if not (0 < self.activation.duty < 1):
             raise LampreyError(f"configuration activation.duty = {self.activation.duty}; expected 0 < duty < 1")
         from .fluid import FFT_BACKENDS, fftw_available

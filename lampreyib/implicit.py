@@ -57,7 +57,7 @@ from . import ib
 from .errors import LampreyError
 from .fluid import PAGE_OFFSETS, _fluid, placed, spectral_solve_numpy
 
-__all__ = ["FluidResponse", "fgmres", "GridMobility", "interp_matrix", "ImplicitCoupling", "StructureLinearization",
+__all__ = ["FluidResponse", "fgmres", "LinkBlocks", "FactoredSum", "GridMobility", "interp_matrix", "ImplicitCoupling", "StructureLinearization",
            "link_gradient", "SCHEMES"]
 
 #: the coupled schemes of ``numerics.scheme``
@@ -240,6 +240,115 @@ def link_gradient(X, a, b, n_nodes):
     return sp.csr_matrix((vals, (rows, cols)), shape=(2 * n_nodes, m))
 
 
+class LinkBlocks:
+    r"""A fast assembly, on a fixed sparsity pattern, of (2N × 2N) matrices made of one 2×2 block
+    per link, A_i = c∥_i n_i n_iᵀ + c⊥_i (I − n_i n_iᵀ) (n_i the link's direction), entering as
+    +A_i on the blocks (a, a) and (b, b) and −A_i on (a, b) and (b, a), plus a multiple of a
+    constant sparse matrix ``extra`` (e.g. a spine's bending). The links' tangent stiffness
+    (:meth:`lampreyib.structure.Structure.stiffness_matrix`) is of this form with
+    c∥ = K_eff and c⊥ = K_eff (1 − R/L) + T/L; a damper or a spring along the link adds to c∥."""
+
+    def __init__(self, a, b, n_nodes, extra=None):
+        a = np.asarray(a, dtype=np.int64)
+        b = np.asarray(b, dtype=np.int64)
+        self.a, self.b, self.n = a, b, int(n_nodes)
+        ci = np.arange(2)
+
+        def blocks(p, q):
+            r = (2 * p[:, None, None] + ci[None, :, None]) + 0 * ci[None, None, :]
+            c = (2 * q[:, None, None] + ci[None, None, :]) + 0 * ci[None, :, None]
+            return r.ravel(), c.ravel()
+
+        parts = [blocks(a, a), blocks(b, b), blocks(a, b), blocks(b, a)]
+        rows = np.concatenate([p[0] for p in parts])
+        cols = np.concatenate([p[1] for p in parts])
+        self._n_link_entries = rows.size
+        ex = None if extra is None else extra.tocoo()
+        if ex is not None:
+            rows = np.concatenate([rows, ex.row.astype(np.int64)])
+            cols = np.concatenate([cols, ex.col.astype(np.int64)])
+        M = 2 * self.n
+        key = rows * M + cols
+        uniq, inv = np.unique(key, return_inverse=True)
+        self._inv = inv
+        self._nnz = uniq.size
+        urow, ucol = uniq // M, uniq % M
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(urow, minlength=M))]).astype(np.int32)
+        self.indices = ucol.astype(np.int32)   # sorted by row, then column (uniq is sorted)
+        self._extra = None if ex is None else np.bincount(inv[self._n_link_entries:], ex.data, minlength=self._nnz)
+
+    def directions(self, X):
+        d = X[self.b] - X[self.a]
+        L = np.hypot(d[:, 0], d[:, 1])
+        n = np.divide(d, L[:, None], out=np.zeros_like(d), where=(L > 0)[:, None])
+        return n, L
+
+    def matrix(self, n, c_par, c_perp, extra_scale=0.0):
+        """The matrix for the link directions n (m, 2) and coefficients c∥, c⊥ (m,)."""
+        nn = n[:, :, None] * n[:, None, :]
+        A = (c_par - c_perp)[:, None, None] * nn
+        A[:, 0, 0] += c_perp
+        A[:, 1, 1] += c_perp
+        A = A.reshape(-1, 4)
+        vals = np.concatenate([A.ravel(), A.ravel(), -A.ravel(), -A.ravel()])
+        data = np.bincount(self._inv[: self._n_link_entries], vals, minlength=self._nnz)
+        if self._extra is not None and extra_scale != 0.0:
+            data += extra_scale * self._extra
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(2 * self.n, 2 * self.n))
+
+
+def _csr_state(prefix, A):
+    A = A.tocsr()
+    return {prefix + "_data": A.data.copy(), prefix + "_indices": A.indices.astype(np.int64),
+            prefix + "_indptr": A.indptr.astype(np.int64), prefix + "_shape": np.array(A.shape, dtype=np.int64)}
+
+
+def _csr_from_state(prefix, d):
+    shape = tuple(int(x) for x in np.asarray(d[prefix + "_shape"]))
+    return sp.csr_matrix((np.array(d[prefix + "_data"], dtype=np.float64), np.array(d[prefix + "_indices"]),
+                          np.array(d[prefix + "_indptr"])), shape=shape)
+
+
+class FactoredSum:
+    """A (2N × 2N) matrix B + Σ_k G_k C_k G_kᵀ kept in its factors (B, G_k, C_k sparse; G_k
+    thin, e.g. the links' directions (:func:`link_gradient`), C_k coupling a few links, such as
+    a damper through a smoothing along the body), so that S D J (:class:`GridMobility`) is
+    formed from thin products instead of the product's many entries."""
+
+    def __init__(self, base, terms=()):
+        self.base = base.tocsr()
+        self.terms = [(G.tocsr(), C.tocsr()) for G, C in terms]
+        self.shape = self.base.shape
+
+    def __matmul__(self, x):
+        y = self.base @ x
+        for G, C in self.terms:
+            y = y + G @ (C @ (G.T @ x))
+        return y
+
+    def sandwich(self, St, h2):
+        """St D St.T h2 (= S_t D J_t with J_t = h2 S_tᵀ), a sparse matrix."""
+        out = St @ self.base @ (St.T * h2)
+        for G, C in self.terms:
+            P = (St @ G).tocsr()
+            out = out + P @ C @ (P.T * h2)
+        return out.tocsr()
+
+    def state(self):
+        d = _csr_state("base", self.base)
+        d["n_terms"] = np.int64(len(self.terms))
+        for k, (G, C) in enumerate(self.terms):
+            d.update(_csr_state(f"G{k}", G))
+            d.update(_csr_state(f"C{k}", C))
+        return d
+
+    @classmethod
+    def from_state(cls, d):
+        n = int(d["n_terms"])
+        return cls(_csr_from_state("base", d), [(_csr_from_state(f"G{k}", d), _csr_from_state(f"C{k}", d))
+                                                for k in range(n)])
+
+
 class StructureLinearization:
     """The linearisation of a plain :class:`lampreyib.structure.Structure` (links and targets):
     F₀ = F(X), 𝒦 = its tangent stiffness, no velocity dependence. ``extra_K``: a constant
@@ -251,14 +360,15 @@ class StructureLinearization:
         self.extra_K = extra_K
         self.free = structure.n_targets == 0
 
-    def linearize(self, t, X, V):
+    def linearize(self, t, X, V, dt):
         F = self.structure.forces(X)
         K = self.structure.stiffness_matrix(X)
         if self.extra_force is not None:
             self.extra_force(X, F)
         if self.extra_K is not None:
             K = K + self.extra_K
-        return F, K, None
+        D = ((0.5 * dt) * K).tocsr()
+        return F, D, D
 
     def commit(self, t, X, V, W, F):
         pass
@@ -346,14 +456,15 @@ class GridMobility:
                 dx = (ix[m1][:, None] - ix[m2][None, :]) % nx
                 Ht[np.ix_(m1, m2)] = k[(c, c2)][dy, dx]
         Ht *= 0.5 / rho
-        SD = (St @ D).tocsr()
-        B = (SD @ Jt) @ Ht
+        if not isinstance(D, FactoredSum):
+            D = FactoredSum(D)
+        SDJ = D.sandwich(St, h * h)
+        B = SDJ.toarray() @ Ht
         B[np.diag_indices(nt)] += 1.0
-        lu = sla.lu_factor(B, check_finite=False)
-        JH = np.asarray(Jt @ Ht)
+        lu = sla.lu_factor(B, check_finite=False, overwrite_a=True)
 
         def solve(rr):
-            return rr - JH @ sla.lu_solve(lu, SD @ rr, check_finite=False)
+            return rr - Jt @ (Ht @ sla.lu_solve(lu, St @ (D @ rr), check_finite=False))
 
         self.n_touched = nt
         return solve
@@ -367,8 +478,10 @@ def _perp_flat(X):
 class ImplicitCoupling:
     """The implicit step of an :class:`lampreyib.ibsolver.IBIntegrator` (module docstring).
 
-    linearization : an object with ``linearize(t, X, V) -> (F₀, 𝒦, 𝒞)`` (F₀ (N, 2); 𝒦 = −∂F/∂X
-        and 𝒞 = −∂F/∂V sparse (2N × 2N), either may be None) evaluated without advancing any
+    linearization : an object with ``linearize(t, X, V, dt) -> (F₀, D, D_pc)`` (F₀ (N, 2);
+        D = (Δt/2) 𝒦 + 𝒞 with 𝒦 = −∂F/∂X and 𝒞 = −∂F/∂V, (2N × 2N), anything that multiplies a
+        vector with ``@``, or None for none; D_pc a sparse matrix equal or close to D, for the
+        preconditioner, or None for D itself) evaluated without advancing any
         state of its own, ``commit(t, X̄, Ū, W, F)`` called once the step is done (X̄ the mean
         of the old and new positions, Ū the nodes' mean velocity, W = Ū − U^n, F the force
         applied), where it advances its state, and ``free`` (whether the structure is free, so
@@ -462,7 +575,7 @@ class ImplicitCoupling:
                  or self.last_iters > max(4, 2 * self.pc_iters))
         if stale:
             self.pc_X = np.array(X, copy=True)
-            self.pc_D = D.tocsr(copy=True)
+            self.pc_D = D if isinstance(D, FactoredSum) else FactoredSum(D.tocsr(copy=True))
             self.pc_dt = dt
             self.pc_step = fl.nstep
             self._build_pc(self.pc_X, self.pc_D, dt)
@@ -522,16 +635,10 @@ class ImplicitCoupling:
                     idx, w = it._st[1]
                     ib._ib.mac_stencil(self._Xh_d, h, it._kcode, g.ny, g.nx, idx, w)
                 th = fl.t + 0.5 * dt
-                F0, K, C = self.lin.linearize(th, Xh, Up)
+                F0, D, D_pc = self.lin.linearize(th, Xh, Up, dt)
                 F0 = np.ascontiguousarray(F0, dtype=np.float64)
                 if not np.isfinite(F0.sum()):
                     raise LampreyError("the structure forces are not finite")
-                D = None
-                if K is not None:
-                    D = (0.5 * dt) * K
-                if C is not None:
-                    D = C if D is None else D + C
-                D = None if D is None else D.tocsr()
                 p = _perp_flat(Xh) if getattr(self.lin, "free", False) else None
                 pp = float(p @ p) if p is not None else 0.0
 
@@ -552,12 +659,12 @@ class ImplicitCoupling:
                 if nf is not None:
                     Ub = nf.velocities(Ub, Xh)
                 b = (Ub - Up).ravel()
-                if D is None or D.nnz == 0:
+                if D is None:
                     W = b
                     k, res, ok = 0, 0.0, True
                 else:
                     self._fresh = False
-                    psolve = self._ensure_pc(Xh, D, dt)
+                    psolve = self._ensure_pc(Xh, D if D_pc is None else D_pc, dt)
 
                     def matvec(x):
                         return x + self._mobility(QD(x).reshape(-1, 2), dt).ravel()
@@ -618,9 +725,8 @@ class ImplicitCoupling:
              "last_iters": np.int64(self.last_iters)}
         if self.pc_X is not None:
             d["pc_X"] = self.pc_X.copy()
-            d["pc_D_data"] = self.pc_D.data.copy()
-            d["pc_D_indices"] = self.pc_D.indices.astype(np.int64)
-            d["pc_D_indptr"] = self.pc_D.indptr.astype(np.int64)
+            for k, v in self.pc_D.state().items():
+                d["pc_D_" + k] = v
         return d
 
     def load_state(self, d):
@@ -631,9 +737,7 @@ class ImplicitCoupling:
         self._pc = None
         if "pc_X" in d:
             self.pc_X = np.array(d["pc_X"], dtype=np.float64)
-            n = 2 * self.pc_X.shape[0]
-            self.pc_D = sp.csr_matrix((np.array(d["pc_D_data"], dtype=np.float64),
-                                       np.array(d["pc_D_indices"]), np.array(d["pc_D_indptr"])), shape=(n, n))
+            self.pc_D = FactoredSum.from_state({k[5:]: d[k] for k in d if k.startswith("pc_D_")})
             if self.precond != "none":
                 with _OneBLASThread():
                     self._build_pc(self.pc_X, self.pc_D, self.pc_dt)

@@ -127,16 +127,30 @@ class Swimmer:
             self.node_filter = SectionCoupling(*cross_section_pairs(b), b.midline.size, reach=reach)
         elif cw != 1.0:
             self.node_filter = WidthCoupling(*cross_section_pairs(b), cw)
+        self.scheme = config.numerics.scheme
+        implicit = self.scheme == "implicit"
+        if implicit:
+            from types import SimpleNamespace
+
+            self._bendK = None if self.bending is None else self.bending.stiffness_matrix()
+            self._blocks = None
+            lin = SimpleNamespace(linearize=self._linearize, commit=self._commit, free=True)
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
                                max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain,
-                               node_filter=self.node_filter)
+                               node_filter=self.node_filter, scheme=self.scheme,
+                               linearization=lin if implicit else None)
+        #: (implicit) the largest difference between the muscle tension applied (linear in the
+        #: step's rate and length change) and the muscle kernel's at the final rate and length, over
+        #: the muscles and the run so far, relative to Fmax: nonzero only where a muscle's
+        #: force-velocity or force-length factor passed a kink or a clip within a step
+        self.muscle_linearization_error = 0.0
         if check_dt:
             # the links' explicit damping (numerics.link_damping_s) lowers the limit: damped_dt_limit
             dt_c, _ = stiffness_dt_limit(self.grid, s, X, rho=fc.rho, kind=fc.kernel,
                                          extra_K=None if self.bending is None else self.bending.stiffness_matrix(),
                                          node_filter=self.node_filter)
             self.dt_limit = damped_dt_limit(dt_c, self.beta)
-            if self.dt >= self.dt_limit:
+            if self.dt >= self.dt_limit and not implicit:   # the implicit step is not held to it
                 damp = (f" with the link damping {self.beta:g} s (without it {dt_c:.3g} s)" if self.beta > 0 else "")
                 raise LampreyError(
                     f"unstable configuration: dt = {self.dt:g} s is at or above the stiff-link stability limit "
@@ -191,6 +205,141 @@ class Swimmer:
         if self.bending is not None:
             self.bending.add_forces(X, F)
         return F
+
+    # -- the implicit step's linearisation (numerics.scheme = 'implicit', lampreyib.implicit) --
+    def _muscle_slopes(self, Lm, Vm):
+        """∂Pc/∂L and ∂Pc/∂V of the muscle kernel at its current state (inputs in units of L0
+        and L0/s): Pc = λ(lc) α(vc) Caf with lc = L − ls, vc = V − vs (MODEL.md §1); the slope of
+        a factor is 0 where it is clipped or its dependence is off."""
+        p = self.params
+        c = self.code
+        ls, vs, Caf = self.bank.state[0], self.bank.state[1], self.bank.state[3]
+        lc = Lm - ls
+        vc = Vm - vs
+        if c.L:
+            lam_n = 1.0 + p.lambda2 * (lc - p.lc0) ** 2
+            lam = np.clip(lam_n, p.lambda_min, p.lambda_max)
+            dlam = np.where((lam_n > p.lambda_min) & (lam_n < p.lambda_max), 2.0 * p.lambda2 * (lc - p.lc0), 0.0)
+        else:
+            lam, dlam = np.ones_like(lc), np.zeros_like(lc)
+        if c.V:
+            a_n = np.where(vc <= 0, 1.0 + p.alpha_m * vc, 1.0 + p.alpha_p * vc)
+            alpha = np.clip(a_n, p.alpha_min, p.alpha_max)
+            dal = np.where((a_n > p.alpha_min) & (a_n < p.alpha_max), np.where(vc <= 0, p.alpha_m, p.alpha_p), 0.0)
+        else:
+            alpha, dal = np.ones_like(vc), np.zeros_like(vc)
+        return dlam * alpha * Caf, lam * dal * Caf
+
+    def _linearize(self, t, X, V, dt):
+        """The forces at X (the predictor X^{n+½}) with the node velocities V, and
+        D = (Δt/2) 𝒦 + 𝒞 (𝒦 = −∂F/∂X, 𝒞 = −∂F/∂V), without advancing the muscles
+        (lampreyib.implicit). A muscle link's tension T(L, dL/dt) enters 𝒦 as a spring of
+        stiffness ∂T/∂L along the link (beside its tension's geometric stiffness) and 𝒞 as a
+        damper ∂T/∂(dL/dt) along it, through the rate smoothing and filter where they are on;
+        the link damping is a damper along every link. Returns (F₀, D, D_pc), D_pc the same
+        with the rate smoothing left out of the muscles' damper (for the preconditioner)."""
+        from scipy.sparse.linalg import LinearOperator
+
+        from . import _muscle
+        from .implicit import LinkBlocks
+
+        d = self.drive
+        st = self.ib.structure
+        N = st.n_nodes
+        if self._blocks is None:
+            self._blocks = LinkBlocks(st.link_a, st.link_b, N, extra=self._bendK)
+        Lm, V_rel = d.inputs(X, V)
+        V_m = V_rel if self._smooth is None else self._smooth @ V_rel
+        f = self.dt / self.tau_v if self.tau_v > 0 else 1.0
+        Vm = self._Vm + f * (V_m - self._Vm) if self.tau_v > 0 else np.array(V_m, dtype=np.float64)
+        Vm = np.ascontiguousarray(Vm)
+        u = d.stimulus(t).copy()
+        bk = self.bank
+        Pc = np.empty(bk.n)
+        _muscle.step(bk.state.copy(), Lm, Vm, u, self.dt, bk._p, bk._flags, bk._spring, Pc)   # on a copy
+        dPdL, dPdV = self._muscle_slopes(Lm, Vm)
+        r = min(1.0, t / self.ramp) if self.ramp > 0 else 1.0
+        scale = d._scale * r
+        T = d.link_tension(Pc * r).copy()
+        if self.beta > 0:
+            T = T + self._cK * st.link_rates(X, V)
+        if self.spacing is not None:
+            T = T + self.spacing.tension(X)
+        F = st.forces(X, link_tension=T)
+        if self.bending is not None:
+            self.bending.add_forces(X, F)
+        n, L = self._blocks.directions(X)
+        Keff = np.where((st.link_kind == 1) & (L < st.link_R), 0.0, st.link_K)
+        ratio = np.divide(st.link_R, L, out=np.zeros_like(L), where=L > 0)
+        tl = np.divide(T, L, out=np.zeros_like(L), where=L > 0)
+        half = 0.5 * dt
+        TL = scale * dPdL / self.L0          # ∂T/∂L of each muscle, dyn/cm per cm
+        TV = scale * dPdV                    # ∂T/∂V_m, V_m in L0/s
+        c_par = half * Keff
+        c_perp = half * (Keff * (1.0 - ratio) + tl)
+        ma = d._links_a
+        c_par[ma] += half * TL + f * TV / self.L0
+        if self.beta > 0:
+            c_par += self._cK
+        D_links = self._blocks.matrix(n, c_par, c_perp, extra_scale=half)
+        D = D_pc = D_links
+        nm = n[ma]
+        ia, ib = d._ia, d._ib
+        if self._smooth is not None and np.any(TV):
+            from scipy.sparse import diags, identity
+
+            from .implicit import FactoredSum, link_gradient
+
+            S = self._smooth
+            w = f * TV / self.L0
+            # the damper through the smoothing, C = G diag(f T_V) S diag(1/L0) Gᵀ, less the part
+            # S → I already in D_links
+            D_pc = FactoredSum(D_links, [(link_gradient(X, ia, ib, N),
+                                          diags(f * TV) @ (S - identity(S.shape[0], format="csr")) @ diags(1.0 / self.L0))])
+
+            def corr(x):
+                x = x.reshape(-1, 2)
+                rate = np.einsum("ij,ij->i", nm, x[ib] - x[ia])
+                y = w * (S @ rate - rate)
+                out = np.zeros((N, 2))
+                for c in range(2):
+                    out[:, c] = np.bincount(ib, y * nm[:, c], minlength=N) - np.bincount(ia, y * nm[:, c], minlength=N)
+                return out.ravel()
+
+            D = LinearOperator(D_links.shape, matvec=lambda x: D_links @ x + corr(x), dtype=np.float64)
+        self._lin = (X, Lm, V_rel, Vm, u, scale * Pc, TL, TV, nm, f, scale)
+        return F, D, D_pc
+
+    def _commit(self, t, Xbar, Ubar, W, F):
+        """The step's end (lampreyib.implicit): the muscles advance with the final length and
+        rate (linear in the step's change, as the force applied is), and the work is integrated
+        with the tension applied at the final rate."""
+        X, Lm, V_rel, Vm_p, u, Tm, TL, TV, nm, f, scale = self._lin
+        ia, ib = self.drive._ia, self.drive._ib
+        dX = Xbar - X
+        dL = np.einsum("ij,ij->i", nm, dX[ib] - dX[ia])           # link length change from X^{n+½}, cm
+        V_rel_f = V_rel + np.einsum("ij,ij->i", nm, W[ib] - W[ia]) / self.L0
+        V_m = V_rel_f if self._smooth is None else self._smooth @ V_rel_f
+        if self.tau_v > 0:
+            self._Vm += f * (V_m - self._Vm)
+        else:
+            self._Vm[:] = V_m
+        self._Lm = np.ascontiguousarray(Lm + dL / self.L0)
+        self._u = u
+        Pc = self.bank.step(self._Lm, self._Vm, u, self.dt)
+        T_lin = Tm + TL * dL + TV * (self._Vm - Vm_p)
+        if self.Fmax > 0:
+            err = float(np.max(np.abs(scale * Pc - T_lin))) / self.Fmax if T_lin.size else 0.0
+            self.muscle_linearization_error = max(self.muscle_linearization_error, err)
+        self.force[:] = T_lin
+        np.multiply(V_rel_f, self.L0, out=self.dLdt)
+        fdt = self.force * self.dt
+        p = -fdt * self.dLdt
+        self.W_pos += np.maximum(p, 0.0)
+        self.W_neg += np.minimum(p, 0.0)
+        p = -fdt * (self._Vm * self.L0)
+        self.W_pos_mrate += np.maximum(p, 0.0)
+        self.W_neg_mrate += np.minimum(p, 0.0)
 
     def step(self):
         self.ib.step(self.dt)
