@@ -5,7 +5,9 @@ Discussion (MODEL.md §6), each with the paper's wording and section. :func:`tab
 our value for each from the stored swimmer runs (one folder per code under the data root,
 read with :func:`lampreyib.analysis.analyze`) and returns rows ``{quantity, paper, ours,
 note}``. A quantity whose runs are missing gets ``ours = None`` and a note saying which runs
-are missing: no number is ever filled in by hand.
+are missing: no number is ever filled in by hand. :func:`markdown` writes the rows as a markdown
+table (each distinct part of a note once per cell), :func:`headline_markdown` the headline rows
+of the book's first page.
 
 Groups: "stiff" is the mean over every stored code whose series spring is stiff (``S``) or
 calcium-dependent (``σ``), "soft" the mean over the codes with the soft spring (``0``); single
@@ -31,6 +33,10 @@ from .store import code_dir
 
 #: the swimmer groups of §3.5
 STIFF, SOFT = "stiff", "soft"
+
+#: the note of the amplitude rows of :func:`table`
+AMPLITUDE_NOTE = ("paper defines A peak to peak, but its A, U and St agree only if A is half the "
+                  "peak-to-peak excursion; our A_L is peak to peak (and our St uses it)")
 
 #: The paper's numbers: key, the quantity, the group or codes it concerns, the paper's value
 #: (a number, a (low, high) range, or a code), its wording and its section.
@@ -182,6 +188,40 @@ def _fmt(x):
     return f"{x:.3g}"
 
 
+def note_parts(*notes):
+    """The distinct parts of one or more notes, in order of first appearance: each note split
+    at "; " (the separator :func:`table` joins its parts with), stripped, empty parts dropped."""
+    out = []
+    for n in notes:
+        for part in (n or "").split("; "):
+            part = part.strip()
+            if part and part not in out:
+                out.append(part)
+    return out
+
+
+def join_notes(*notes):
+    """One note from several: each distinct part once, joined by "; " (:func:`note_parts`)."""
+    return "; ".join(note_parts(*notes))
+
+
+def _cell(x):
+    """Text for one cell of a markdown table: on one line, with its "|" escaped."""
+    return " ".join(str(x).split()).replace("|", "\\|")
+
+
+def _md_table(header, rows):
+    """A markdown table: the header, a separator with one column per header cell, and the
+    rows, each of as many cells as the header."""
+    n = len(header)
+    out = ["| " + " | ".join(_cell(h) for h in header) + " |", "|" + "---|" * n]
+    for r in rows:
+        if len(r) != n:
+            raise ValueError(f"markdown table: a row of {len(r)} cells under {n} headers")
+        out.append("| " + " | ".join(_cell(c) for c in r) + " |")
+    return "\n".join(out) + "\n"
+
+
 def table(root=None, results=None, given=None):
     """Rows {quantity, paper, paper_text, ours, note, section, wording, key} for every entry of PAPER.
 
@@ -216,9 +256,7 @@ def table(root=None, results=None, given=None):
                 if len(got) > 1:
                     note = f"mean of {len(got)} of {len(codes)} codes (range {_fmt(vals.min())}–{_fmt(vals.max())})"
                 if p.get("amplitude"):
-                    note += ("; " if note else "") + (
-                        "paper defines A peak to peak, but its A, U and St agree only if A is half the "
-                        "peak-to-peak excursion; our A_L is peak to peak (and our St uses it)")
+                    note = join_notes(note, AMPLITUDE_NOTE)
         elif kind == "ratio":
             a, b = p["codes"]
             miss = _missing([a, b], have)
@@ -261,32 +299,78 @@ def table(root=None, results=None, given=None):
             if kind in ("group", "ratio", "lead") else sorted(have)
         bad = [f"{c} (config says {mismatch[c]})" for c in involved if c in mismatch]
         if bad:
-            note += ("; " if note else "") + "run folder and configured code differ: " + ", ".join(bad)
+            note = join_notes(note, "run folder and configured code differ: " + ", ".join(bad))
         errs = [f"{c}: {errors[c]}" for c in involved if c in errors]
         if errs:
-            note += ("; " if note else "") + "could not analyse " + "; ".join(errs)
+            note = join_notes(note, "could not analyse " + ", ".join(errs))
         rows.append({"key": p["key"], "quantity": p["quantity"], "paper": p["paper"],
-                     "paper_text": p.get("paper_text", _fmt(p["paper"])), "ours": ours, "note": note,
+                     "paper_text": p.get("paper_text", _fmt(p["paper"])), "ours": ours, "note": join_notes(note),
                      "section": p["section"], "wording": p["wording"]})
     return rows
+
+
+def _set_notes(notes, names):
+    """One cell's note from the notes of several sets of the same row (``notes[i]`` of the set
+    named ``names[i]``): each distinct part once; first the parts every set has, then the others,
+    each after the names (in italics) of the sets that have it."""
+    parts = note_parts(*notes)
+    if len(notes) < 2:
+        return "; ".join(parts)
+    have = [set(note_parts(n)) for n in notes]
+    common, labelled = [], {}
+    for part in parts:
+        who = tuple(i for i, h in enumerate(have) if part in h)
+        if len(who) == len(notes):
+            common.append(part)
+        else:
+            labelled.setdefault(who, []).append(part)
+    return "; ".join(common + ["*" + " and ".join(names[i] for i in who) + "*: " + "; ".join(ps)
+                               for who, ps in labelled.items()])
 
 
 def markdown(rows, second=None, names=("ours", "ours, second set")):
     """The rows as a markdown table (quantity, paper, ours, §, note); with ``second`` (the rows
     of :func:`table` for another set of runs of the same codes, or a list of such tables) a column
-    for each set, headed by ``names`` (one name per set, ``rows``' first)."""
+    for each set, headed by ``names`` (one name per set, ``rows``' first). The note of a row
+    gives each distinct part of the sets' notes once, a part that only some sets have after
+    their names. Every line has one cell per column."""
     others = [] if second is None else ([second] if not second or isinstance(second[0], dict) else list(second))
     if len(names) < 1 + len(others):
         raise ValueError(f"markdown: {1 + len(others)} sets of rows, {len(names)} names")
+    names = tuple(names[:1 + len(others)])
     by = [{r["key"]: r for r in o} for o in others]
-    out = ("| quantity | paper | " + " | ".join(names[:1 + len(others)]) + " | § | note |\n|"
-           + "---|" * (4 + len(others)) + "\n")
+    body = []
     for r in rows:
         rs = [b.get(r["key"], {}) for b in by]
-        note = "; ".join(x for x in [r["note"]] + [o.get("note", "") for o in rs] if x)
-        out += (f"| {r['quantity']} | {r['paper_text']} | " + " | ".join(_fmt(x.get("ours")) for x in [r] + rs)
-                + f" | {r['section']} | {note} |\n")
-    return out
+        note = _set_notes([x.get("note", "") for x in [r] + rs], names)
+        body.append([r["quantity"], r["paper_text"], *(_fmt(x.get("ours")) for x in [r] + rs), r["section"], note])
+    return _md_table(["quantity", "paper", *names, "§", "note"], body)
+
+
+#: The headline rows of the first page: (label, key of the stiff and σ springs' row, key of the
+#: soft spring's row) of :data:`PAPER`; the amplitude against our half excursion (see
+#: the module's docstring)
+HEADLINE_GROUPS = (("swimming speed U (L/s)", "U_stiff", "U_soft"),
+                   ("tail-beat amplitude A (L; ours: half the peak-to-peak excursion)", "A2_stiff", "A2_soft"),
+                   ("Strouhal number St", "St_stiff", "St_soft"),
+                   ("body wavelength λ (L)", "lam_stiff", "lam_soft"),
+                   ("neuromechanical phase lag", "lag_stiff", "lag_soft"))
+#: the headline ratios of the cost of transport: keys of :data:`PAPER`
+HEADLINE_RATIOS = ("CoT_all", "CoT_V", "CoT_sigma")
+
+
+def headline_markdown(rows):
+    """The headline numbers of the paper against ours, from the rows of :func:`table`, as two
+    markdown tables: the kinematics of the two spring groups (:data:`HEADLINE_GROUPS`; paper and
+    ours for each group) and the ratios of the cost of transport (:data:`HEADLINE_RATIOS`; paper,
+    ours and how ours is made)."""
+    by = {r["key"]: r for r in rows}
+    kin = [[label, by[a]["paper_text"], _fmt(by[a]["ours"]), by[b]["paper_text"], _fmt(by[b]["ours"])]
+           for label, a, b in HEADLINE_GROUPS]
+    cot = [[by[k]["quantity"], by[k]["paper_text"], _fmt(by[k]["ours"]), join_notes(by[k]["note"])]
+           for k in HEADLINE_RATIOS]
+    return (_md_table(["", "stiff and σ springs: paper", "ours", "soft spring: paper", "ours"], kin) + "\n"
+            + _md_table(["cost of transport", "paper", "ours", "ours from"], cot))
 
 
 #: the quantities compared between two sets of runs of the same codes

@@ -1,5 +1,7 @@
 """The built book in headless Chromium: every page loads without console errors or failed
-requests, no image is broken, every video has a duration, and no request leaves localhost.
+requests, no image is broken, every video has a duration, no request leaves localhost, and no
+table is left as text (a markdown table that did not parse shows as lines of ``| … |`` in a
+paragraph; :data:`TEXT_TABLES_JS` finds them, and a test on small pages shows that it does).
 
 Needs the built book (``make book``; CI builds it before the tests) and Chromium (Debian's
 ``chromium``); without either the test is skipped and says why. The browser is driven over the
@@ -50,6 +52,8 @@ def served_book():
 
 @pytest.fixture(scope="module")
 def browser(tmp_path_factory):
+    if CHROMIUM is None:
+        pytest.skip("Chromium is not installed (apt-get install chromium)")
     port = free_port()
     prof = tmp_path_factory.mktemp("chromium-profile")
     p = subprocess.Popen([CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run",
@@ -105,6 +109,38 @@ class CDP:
         raise TimeoutError(method)
 
 
+#: A function of the page: the text blocks outside <table>, <pre> and <code> (and scripts,
+#: styles and typeset math) that hold a markdown table left as text, a line that starts and ends
+#: with "|" and has another "|" between them, or a separator line ("|---|---|", ":--:" and all):
+#: [{tag, text}] with the block's text cut to 200 characters. The text nodes of one block (its
+#: inline elements' included) are joined in order, so that a row split by emphasis or a link
+#: still reads as one line.
+TEXT_TABLES_JS = r"""(() => {
+  const SKIP = new Set(['TABLE', 'PRE', 'CODE', 'KBD', 'SAMP', 'SCRIPT', 'STYLE', 'TEXTAREA', 'TEMPLATE',
+                        'NOSCRIPT', 'SVG', 'MATH', 'MJX-CONTAINER']);
+  const BLOCK = 'p, li, dd, dt, blockquote, h1, h2, h3, h4, h5, h6, figcaption, caption, div, section, ' +
+                'article, main, aside, header, footer, nav, body';
+  const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_ELEMENT | NodeFilter.SHOW_TEXT, {
+    acceptNode: n => n.nodeType === Node.ELEMENT_NODE
+      ? (SKIP.has(n.tagName.toUpperCase()) ? NodeFilter.FILTER_REJECT : NodeFilter.FILTER_SKIP)
+      : NodeFilter.FILTER_ACCEPT});
+  const text = new Map();
+  for (let n = walker.nextNode(); n; n = walker.nextNode()) {
+    const b = n.parentElement.closest(BLOCK) || document.body;
+    text.set(b, (text.get(b) || '') + n.nodeValue);
+  }
+  const row = /^\|(?:[^|]*\|){2,}$/;
+  const sep = /^\|?\s*:?-{3,}:?\s*(?:\|\s*:?-{3,}:?\s*)+\|?$/;
+  const found = [];
+  for (const [b, t] of text) {
+    const lines = t.split(/\r?\n/).map(l => l.trim());
+    if (lines.some(l => row.test(l) || sep.test(l)))
+      found.push({tag: b.tagName.toLowerCase(), text: t.trim().slice(0, 200)});
+  }
+  return found;
+})()"""
+
+
 CHECK_JS = """(async () => {
   const imgs = Array.from(document.images);
   await Promise.all(imgs.map(i => i.complete ? null : new Promise(r => { i.onload = i.onerror = r; })));
@@ -116,6 +152,7 @@ CHECK_JS = """(async () => {
     images: imgs.length,
     videos: vids.map(v => v.duration),
     mathjax_errors: document.querySelectorAll('mjx-merror').length,
+    text_tables: TEXT_TABLES,
     title: document.title,
     location: location.href});
 })()"""
@@ -152,7 +189,8 @@ async def inspect(ws_url, url, settle_on=None):
         if time.time() - t0 > 30:
             raise TimeoutError(f"{url} did not settle on {settle_on} (at {here})")
         await asyncio.sleep(0.1)
-    res = json.loads((await cdp.call("Runtime.evaluate", expression=CHECK_JS, awaitPromise=True,
+    res = json.loads((await cdp.call("Runtime.evaluate", expression=CHECK_JS.replace("TEXT_TABLES", TEXT_TABLES_JS),
+                                     awaitPromise=True,
                                      returnByValue=True))["result"]["value"])
     await asyncio.sleep(0.3)  # let late console messages and requests arrive
     try:
@@ -193,5 +231,48 @@ def test_page_in_browser(served_book, browser, page):
     outside = [u for u in res["requests"] if not u.startswith(served_book) and not u.startswith("data:")]
     assert outside == [], f"requests leaving localhost: {outside}"
     assert res["mathjax_errors"] == 0
+    assert res["text_tables"] == [], f"tables left as text: {res['text_tables']}"
     for d in res["videos"]:
         assert 9.0 <= d <= 11.0, f"video of {d} s"
+
+
+async def text_tables_of(ws_url, html):
+    """What :data:`TEXT_TABLES_JS` finds on a page of the given HTML (loaded as a data: URL)."""
+    import base64
+
+    from tornado.websocket import websocket_connect
+
+    conn = await websocket_connect(ws_url, max_message_size=64 * 2 ** 20)
+    cdp = CDP(conn)
+    await cdp.call("Page.enable")
+    await cdp.call("Page.navigate", url="data:text/html;charset=utf-8;base64,"
+                   + base64.b64encode(html.encode()).decode())
+    await cdp.wait_for("Page.loadEventFired")
+    res = (await cdp.call("Runtime.evaluate", expression=TEXT_TABLES_JS, returnByValue=True))["result"]["value"]
+    conn.close()
+    return res
+
+
+#: pages with a table left as text, as a broken table comes out of the book's markdown
+BROKEN = {
+    "separator one column short": "<p>| quantity | paper | ours | note |\n|---|---|---|\n| U | 0.5 | 0.12 | n |</p>",
+    "a row split by emphasis": "<div><p>text</p><p>| <em>U</em> (L/s) | 0.5 | <a href='#'>0.12</a> |</p></div>",
+    "separator only, aligned": "<li>|:---|---:|:--:|</li>",
+    "rows in a cell's output": "<div class='cell_output'><div class='output text_html'>| a | b |<br>\n| 1 | 2 |"
+                               "</div></div>",
+}
+#: pages with "|" where it belongs: tables, code, preformatted text, prose and math
+FINE = ("<table><tr><th>a</th><th>b</th></tr><tr><td>| 1 |</td><td>2</td></tr></table>"
+        "<pre>| a | b |\n|---|---|\n| 1 | 2 |</pre><p>code: <code>| a | b |</code></p>"
+        "<p>the norm |u| of u, and a | b, and ---</p><p>\\(|x| + |y|\\)</p><p>|x|</p>")
+
+
+@pytest.mark.parametrize("case", sorted(BROKEN))
+def test_text_table_detector_finds_a_table_left_as_text(browser, case):
+    found = asyncio.run(text_tables_of(browser, f"<html><body><h1>t</h1>{BROKEN[case]}</body></html>"))
+    assert len(found) == 1, found
+    assert found[0]["text"].lstrip().startswith(("|", "text")), found
+
+
+def test_text_table_detector_passes_tables_code_and_prose(browser):
+    assert asyncio.run(text_tables_of(browser, f"<html><body>{FINE}</body></html>")) == []

@@ -2,6 +2,7 @@
 runs (finite where they exist, None where they are missing), ratios come from the data."""
 import math
 import os
+import re
 
 import numpy as np
 import pytest
@@ -159,14 +160,138 @@ def test_markdown_with_two_sets():
     two = [dict(rows[0], ours=0.125, note="n")]
     md = R.markdown(rows, two, names=("first", "second"))
     head, _, line = md.strip().splitlines()
-    assert "| first | second |" in head and "| 0.25 | 0.125 |" in line and line.endswith("| n |")
+    assert "| first | second |" in head and "| 0.25 | 0.125 |" in line and line.endswith("| *second*: n |")
     assert "| ours |" in R.markdown(rows).splitlines()[0]
-    # three sets: a column each, in order, and every set's note
+    # three sets: a column each, in order, and every set's note, after the name of its set
     three = [dict(rows[0], ours=0.5, note="m")]
     head, _, line = R.markdown(rows, [two, three], names=("a", "b", "c")).strip().splitlines()
-    assert "| a | b | c |" in head and "| 0.25 | 0.125 | 0.5 |" in line and line.endswith("| n; m |")
+    assert "| a | b | c |" in head and "| 0.25 | 0.125 | 0.5 |" in line and line.endswith("| *b*: n; *c*: m |")
     with pytest.raises(ValueError, match="names"):
         R.markdown(rows, [two, three], names=("a", "b"))
+
+
+def _cells(line):
+    """The cells of one line of a markdown table (an escaped "\\|" stays inside its cell)."""
+    line = line.strip()
+    assert line.startswith("|") and line.endswith("|") and not line.endswith("\\|"), line
+    return [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", line[1:-1])]
+
+
+def _parse(md):
+    """A markdown table as (header, separator, rows) of cells; exactly one table, nothing else."""
+    lines = md.strip().splitlines()
+    assert len(lines) >= 2, md
+    return _cells(lines[0]), _cells(lines[1]), [_cells(x) for x in lines[2:]]
+
+
+def _rendered_tables(md):
+    """The tables markdown-it (the parser of MyST, which the book uses) makes of ``md``:
+    [(header cells, [row cells])], and the text it left outside tables."""
+    from markdown_it import MarkdownIt
+
+    tokens = MarkdownIt("commonmark").enable("table").parse(md)
+    tables, outside, depth = [], [], 0
+    for t in tokens:
+        if t.type == "table_open":
+            tables.append(([], []))
+            depth += 1
+        elif t.type == "table_close":
+            depth -= 1
+        elif t.type == "tr_open" and depth:
+            row = []
+        elif t.type == "tr_close" and depth:
+            (tables[-1][0].extend(row) if not tables[-1][0] else tables[-1][1].append(row))
+        elif t.type == "inline":
+            (row.append(t.content) if depth else outside.append(t.content))
+    return tables, outside
+
+
+def _fake_results(scale=1.0):
+    """analyze()-like results for every code: numbers that differ between codes (so that the
+    group rows have ranges), scaled by ``scale`` (a second set whose ranges differ)."""
+    from lampreyib.codes import ALL
+
+    keys = ("U_Ls", "A_L", "Re", "St", "wave_speed_Ls", "wavelength_L", "phase_lag", "CoT", "CP")
+    return {c: {"code": c, **{k: scale * (1.0 + 0.1 * i + 0.01 * j) for j, k in enumerate(keys)}}
+            for i, c in enumerate(ALL)}
+
+
+def _sets(n):
+    return [R.table(results=_fake_results(1.0 + 0.5 * k), given={"lead_6s": (0.1 * k, f"lead of set {k}")})
+            for k in range(n)]
+
+
+@pytest.mark.parametrize("nsets", [1, 2, 4])
+def test_markdown_is_a_table_with_every_note_once(nsets):
+    """The reproduction table, with one to four sets of runs: header, separator and every row
+    have as many cells as there are columns, the separator is all dashes, a markdown parser
+    makes one table of it with a row per entry of PAPER (nothing left as text), and no part of
+    a note appears twice in its cell (the amplitude note, the same in every set, once)."""
+    sets = _sets(nsets)
+    names = ("ours", "second", "third", "fourth")[:nsets]
+    md = R.markdown(sets[0], sets[1:] or None, names=names)
+    head, sep, body = _parse(md)
+    assert head == ["quantity", "paper", *names, "§", "note"]
+    assert len(sep) == len(head) and all(re.fullmatch(r":?-{3,}:?", c) for c in sep), sep
+    assert len(body) == len(R.PAPER)
+    for row in body:
+        assert len(row) == len(head), row
+        parts = [p.strip() for p in row[-1].split("; ") if p.strip()]
+        assert len(parts) == len(set(parts)), row[-1]
+    tables, outside = _rendered_tables(md)
+    assert outside == [] and len(tables) == 1
+    assert tables[0][0] == head and len(tables[0][1]) == len(R.PAPER)
+    amp = [row for row in body if row[0].startswith("tail-beat amplitude")]
+    assert amp and all(row[-1].count("paper defines A peak to peak") == 1 for row in amp)
+    if nsets > 1:   # the ranges differ between the sets: each is there, after its set's name
+        u = next(row for row in body if row[0].startswith("swimming speed U (L/s), stiff"))
+        assert all(f"*{n}*: mean of 16 of 16 codes" in u[-1] for n in names), u[-1]
+
+
+def test_table_notes_have_each_part_once(tmp_path):
+    """A note given twice over (and a run folder whose configured code differs, noted once per
+    row) comes out of table() with each part once."""
+    res = _fake_results()
+    res["VLWσ"] = dict(res["VLWσ"], code="VLWS")
+    rows = {r["key"]: r for r in R.table(results=res, given={"lead_6s": (0.1, "given; given; other")})}
+    assert rows["lead_6s"]["note"].startswith("given; other; ")
+    for r in rows.values():
+        parts = R.note_parts(r["note"])
+        assert r["note"] == "; ".join(parts) and len(parts) == len(set(parts)), r["note"]
+    assert rows["U_VLWs"]["note"].count("run folder and configured code differ") == 1
+
+
+def test_markdown_cells_keep_a_bar_and_a_line_break_inside():
+    rows = [{"key": "k", "quantity": "q | r", "paper_text": "0.5", "ours": 0.25, "section": "3.5",
+             "note": "one\ntwo | three"}]
+    head, sep, body = _parse(R.markdown(rows))
+    assert len(body) == 1 and len(body[0]) == len(head) == len(sep)
+    assert body[0][0] == "q | r" and body[0][-1] == "one two | three"
+    tables, outside = _rendered_tables(R.markdown(rows))
+    assert outside == [] and tables[0][1][0][0] == "q | r"
+
+
+def test_headline_markdown():
+    """The first page's headline: two tables (the kinematics of the two spring groups, the
+    ratios of the cost of transport), every line as wide as its header, the numbers those of
+    table()'s rows, in order; missing runs give "—"."""
+    rows = R.table(results=_fake_results(), given={"lead_6s": (0.1, "given")})
+    by = {r["key"]: r for r in rows}
+    md = R.headline_markdown(rows)
+    tables, outside = _rendered_tables(md)
+    assert outside == [] and len(tables) == 2
+    (kh, kb), (ch, cb) = tables
+    assert len(kb) == len(R.HEADLINE_GROUPS) and len(cb) == len(R.HEADLINE_RATIOS)
+    assert all(len(r) == len(kh) == 5 for r in kb) and all(len(r) == len(ch) == 4 for r in cb)
+    for (label, a, b), r in zip(R.HEADLINE_GROUPS, kb):
+        assert r == [label, by[a]["paper_text"], R._fmt(by[a]["ours"]), by[b]["paper_text"], R._fmt(by[b]["ours"])]
+    for k, r in zip(R.HEADLINE_RATIOS, cb):
+        assert r[1:3] == [by[k]["paper_text"], R._fmt(by[k]["ours"])]
+    assert [r[0] for r in kb][:2] == ["swimming speed U (L/s)",
+                                      "tail-beat amplitude A (L; ours: half the peak-to-peak excursion)"]
+    empty = R.headline_markdown(R.table(results={}, given={"lead_6s": (None, "none")}))
+    tables, _ = _rendered_tables(empty)
+    assert all(c == "—" for r in tables[0][1] for c in (r[2], r[4]))
 
 
 def test_interval_speeds_and_separation_from_start(tmp_path):
