@@ -10,6 +10,18 @@ def add_arguments(p):
     p.add_argument("target", choices=["muscle", "fluid", "swimmer"], help="what to benchmark")
     p.add_argument("--profile", choices=["quick", "paper"], default="paper", help="(swimmer) the profile (default paper)")
     p.add_argument("--steps", type=int, default=400, help="(swimmer) steps timed (default 400)")
+    p.add_argument("--scheme", choices=["explicit", "implicit"], default=None,
+                   help="(swimmer) time this coupled scheme (numerics.scheme) from t = 0: implicit at --dt-factor × "
+                        "the explicit stiff-link limit with no muscle rate filter, explicit at the profile's dt "
+                        "(at most 0.8 × the limit)")
+    p.add_argument("--compare", action="store_true",
+                   help="(swimmer) time both schemes in this process, in alternating rounds, and print speedup")
+    p.add_argument("--nx", type=int, default=None, help="(swimmer) cells across the domain (default: the profile's)")
+    p.add_argument("--code", default="VLWσ", help="(swimmer) the swimmer code (default VLWσ)")
+    p.add_argument("--dt-factor", type=float, default=None,
+                   help="(swimmer, implicit) dt as a multiple of the explicit limit (default 10)")
+    p.add_argument("--rate-filter", type=float, default=None,
+                   help="(swimmer, implicit) numerics.muscle_rate_filter_s (default 0: none)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--fit", action="store_true", help="(muscle) also time one full least-squares fit")
     p.add_argument("--repeat", type=int, default=5, help="repeats; the best is reported (default 5)")
@@ -82,7 +94,14 @@ def main(args):
     elif args.target == "swimmer":
         from . import bench_swimmer
 
-        res = bench_swimmer.run(args.profile, steps=args.steps)
+        if args.scheme or args.compare or args.nx:
+            schemes = ("explicit", "implicit") if args.compare else (args.scheme or "explicit",)
+            res = bench_swimmer.run_schemes(args.profile, args.code, args.nx, schemes, steps=args.steps,
+                                            dt_factor=args.dt_factor, rate_filter=args.rate_filter)
+            if not args.compare:
+                res = dict(res[schemes[0]], notes=res["notes"])
+        else:
+            res = bench_swimmer.run(args.profile, steps=args.steps)
     else:
         from . import bench_fluid
 
@@ -91,7 +110,12 @@ def main(args):
         from .validate import provenance
 
         rec = dict(res, provenance=provenance(), command=f"lampreyib bench {args.target} --json"
-                   + (f" --profile {args.profile} --steps {args.steps}" if args.target == "swimmer" else ""))
+                   + (f" --profile {args.profile} --steps {args.steps}" if args.target == "swimmer" else "")
+                   + "".join(f" --{k.replace('_', '-')} {v}" for k, v in (("scheme", args.scheme), ("nx", args.nx),
+                                                                          ("dt_factor", args.dt_factor),
+                                                                          ("rate_filter", args.rate_filter))
+                             if args.target == "swimmer" and v is not None)
+                   + (" --compare" if args.target == "swimmer" and args.compare else ""))
         with open(args.out, "w") as fh:
             json.dump(rec, fh, indent=1)
     if args.json:

@@ -136,3 +136,127 @@ def run(profile_name="paper", code="VLWσ", steps=400, warmup=50):
                  "swimmer with the other FFT backend (by_fft); parts: timers around each part of the instrumented step "
                  "(setup_s includes the ARPACK stability estimate).",
     }
+
+
+# ------------------------------------------------------------------------------------------
+# the coupled schemes: `lampreyib bench swimmer --scheme S [--nx N] [--compare]`
+# ------------------------------------------------------------------------------------------
+
+
+def explicit_limit(cfg):
+    """The explicit stiff-link limit (s) of the swimmer of `cfg` on its grid (the check the
+    swimmer makes at start, with its link damping)."""
+    from .swimmer import Swimmer
+
+    probe = _copy(cfg)
+    probe.numerics.scheme = "implicit"   # builds and measures without refusing an explicit dt above it
+    return Swimmer(probe).dt_limit
+
+
+def _copy(cfg):
+    from .config import SwimmerConfig
+
+    return SwimmerConfig.from_dict(cfg.to_dict())
+
+
+def scheme_config(profile_name="paper", code="VLWσ", nx=None, scheme="explicit", dt_factor=None, rate_filter=None,
+                  dt_limit=None):
+    """The configuration a scheme is timed with, and the explicit limit: the profile (its grid
+    set to `nx` cells across where given); explicit: the profile's dt, but at most 0.8 × the
+    limit; implicit: dt = `dt_factor` (default 10) × the limit and no muscle rate filter (unless
+    `rate_filter` is given); a given `dt_factor` sets the explicit dt too."""
+    from .config import profile
+
+    cfg = profile(profile_name, code)
+    if nx is not None:
+        cfg.fluid.nx = int(nx)
+    lim = explicit_limit(cfg) if dt_limit is None else dt_limit
+    cfg.numerics.scheme = scheme
+    if scheme == "implicit":
+        cfg.numerics.dt = (10.0 if dt_factor is None else float(dt_factor)) * lim
+        cfg.numerics.muscle_rate_filter_s = 0.0 if rate_filter is None else float(rate_filter)
+    else:
+        cfg.numerics.dt = min(cfg.numerics.dt, 0.8 * lim) if dt_factor is None else float(dt_factor) * lim
+        if rate_filter is not None:
+            cfg.numerics.muscle_rate_filter_s = float(rate_filter)
+    return cfg.validate(), lim
+
+
+def _timed(sw, steps, state):
+    """Advance `sw` by `steps` steps; returns the wall time, or None once it has failed (the
+    failure is kept in `state`)."""
+    from .errors import LampreyError
+
+    if state.get("error"):
+        return None
+    t0 = time.perf_counter()
+    try:
+        for _ in range(steps):
+            sw.step()
+    except LampreyError as exc:
+        state["error"] = str(exc)
+        return None
+    return time.perf_counter() - t0
+
+
+def _result(sw, cfg, lim, per, steps_done, state, n_warm):
+    import numpy as np
+
+    imp = sw.ib.implicit
+    step_s = float(np.median(per)) if per else float("nan")
+    out = {"profile": cfg.profile, "code": cfg.code, "nx": sw.grid.nx, "ny": sw.grid.ny, "scheme": sw.scheme,
+           "dt": sw.dt, "dt_explicit_limit": lim, "dt_over_limit": sw.dt / lim,
+           "muscle_rate_filter_s": cfg.numerics.muscle_rate_filter_s, "step_ms": 1e3 * step_s,
+           "s_per_sim_s": step_s / sw.dt, "projected_run_min": step_s / sw.dt * cfg.t_end / 60.0,
+           "krylov_iterations": (state["iters"] / steps_done if imp is not None and steps_done else 0.0),
+           "steps_timed": steps_done, "warmup_steps": n_warm, "t_reached": sw.t,
+           "stable": not state.get("error"), "error": state.get("error")}
+    if imp is not None:
+        out["preconditioner_builds_per_step"] = (state["builds"] / steps_done if steps_done else 0.0)
+        out["preconditioner_grid_values"] = int(getattr(imp._gm, "n_touched", 0))
+        out["muscle_linearization_error"] = sw.muscle_linearization_error
+    return out
+
+
+def run_schemes(profile_name="paper", code="VLWσ", nx=None, schemes=("implicit",), steps=400, warmup=20,
+                per_round=25, dt_factor=None, rate_filter=None):
+    """Time the coupled step of each scheme in `schemes` on the same grid, in rounds of
+    `per_round` steps that alternate between them (so that all see the same state of the
+    machine), after `warmup` steps each; each from t = 0. A scheme that fails (a blow-up, or a
+    solve that does not converge) is reported with its error and stops being timed. Returns
+    {scheme: result}, and ``speedup`` (explicit s_per_sim_s / implicit s_per_sim_s) where both
+    ran."""
+    from .swimmer import Swimmer
+
+    cfgs = {}
+    lim = None
+    for s in schemes:
+        cfgs[s], lim = scheme_config(profile_name, code, nx, s, dt_factor if s == "implicit" else None,
+                                     rate_filter if s == "implicit" else None, dt_limit=lim)
+    sws = {s: Swimmer(c, check_dt=False) for s, c in cfgs.items()}
+    states = {s: {"iters": 0, "builds": 0} for s in schemes}
+    for s, sw in sws.items():
+        _timed(sw, warmup, states[s])
+    per = {s: [] for s in schemes}
+    done = {s: 0 for s in schemes}
+    rounds = max(1, steps // per_round)
+    for _ in range(rounds):
+        for s, sw in sws.items():
+            imp = sw.ib.implicit
+            i0, b0 = (imp.iterations, imp.pc_builds) if imp is not None else (0, 0)
+            t = _timed(sw, per_round, states[s])
+            if t is None:
+                continue
+            per[s].append(t / per_round)
+            done[s] += per_round
+            if imp is not None:
+                states[s]["iters"] += imp.iterations - i0
+                states[s]["builds"] += imp.pc_builds - b0
+    res = {s: _result(sws[s], cfgs[s], lim, per[s], done[s], states[s], warmup) for s in schemes}
+    out = dict(res)
+    if "explicit" in res and "implicit" in res and res["explicit"]["stable"] and res["implicit"]["stable"]:
+        out["speedup"] = res["explicit"]["s_per_sim_s"] / res["implicit"]["s_per_sim_s"]
+    out["notes"] = ("step_ms: median over rounds of plain steps (rounds of the schemes alternate); s_per_sim_s: "
+                    "wall seconds per simulated second; krylov_iterations: GMRES iterations per step, mean over the "
+                    "timed steps; dt_explicit_limit: the stiff-link limit of the explicit step on this grid.")
+    return out
