@@ -488,11 +488,15 @@ class ImplicitCoupling:
         that its net torque is kept zero).
     tol, maxiter : GMRES's relative tolerance and most iterations per step.
     precond : 'grid' (:class:`GridMobility`, exact where it is built), or 'none'.
-    precond_every : steps between rebuilds of the preconditioner (it is also rebuilt when a
-        solve needs more than twice the iterations of the first solve after a rebuild, and 4).
+    precond_every : steps between rebuilds of the preconditioner; it is also rebuilt after a
+        step whose solve needed more than ``precond_iters`` iterations. A rebuild costs a dense
+        LU of the touched grid values (on the paper's grid about as much as 20–30 iterations);
+        right after one a solve takes 1–2 iterations, a few steps later 6–9 (the nodes have
+        moved by a few hundredths of a cell, and D changed with them), growing slowly.
     """
 
-    def __init__(self, integrator, linearization, tol=1e-6, maxiter=60, precond="grid", precond_every=1):
+    def __init__(self, integrator, linearization, tol=1e-6, maxiter=60, precond="grid", precond_every=25,
+                 precond_iters=16):
         if precond not in ("grid", "none"):
             raise LampreyError(f"precond must be 'grid' or 'none', got {precond!r}")
         if not (tol > 0 and tol < 1):
@@ -503,6 +507,7 @@ class ImplicitCoupling:
         self.maxiter = int(maxiter)
         self.precond = precond
         self.precond_every = max(1, int(precond_every))
+        self.precond_iters = max(1, int(precond_iters))
         self.resp = FluidResponse(integrator.fluid)
         self._gm = GridMobility(self.resp, integrator.kind)
         self._pc = None
@@ -572,7 +577,7 @@ class ImplicitCoupling:
             return None
         fl = self.it.fluid
         stale = (self._pc is None or self.pc_dt != dt or fl.nstep - self.pc_step >= self.precond_every
-                 or self.last_iters > max(4, 2 * self.pc_iters))
+                 or self.last_iters > self.precond_iters)
         if stale:
             self.pc_X = np.array(X, copy=True)
             self.pc_D = D if isinstance(D, FactoredSum) else FactoredSum(D.tocsr(copy=True))

@@ -76,7 +76,10 @@ def test_stable_far_above_the_explicit_limit_and_relaxes_as_the_explicit_step(ca
     imp = run(make(case, "implicit"), 10.0 * dtc, T)
     assert sag(imp.X) < 0.5 * sag(X)
     assert np.abs(imp.X - ref.X).max() < 1e-3 * g.h
-    assert imp.implicit.iterations / imp.implicit.solves <= 2.0   # the preconditioner is exact where built
+    # the preconditioner is exact where it is built: rebuilt every step, 1–2 iterations a step
+    fresh = run(make(case, "implicit", precond_every=1), 10.0 * dtc, T)
+    assert fresh.implicit.iterations / fresh.implicit.solves <= 2.0
+    assert np.abs(fresh.X - imp.X).max() < 1e-5 * g.h   # the tolerance's effect only
 
 
 def test_order_in_dt_and_agreement_with_the_explicit_step(case):
@@ -282,7 +285,7 @@ def test_free_swimmer_has_zero_net_force_and_torque_and_works_at_the_final_rate(
         rate = st.link_rates(Xh, sw.ib.U)[links]
         assert np.abs(rate - sw.dLdt).max() <= 1e-12 * max(1.0, np.abs(rate).max())
     assert sw.force.max() > 0
-    assert sw.ib.implicit.iterations / sw.ib.implicit.solves < 5
+    assert sw.ib.implicit.iterations / sw.ib.implicit.solves < 12   # measured 5.2 (a rebuild every 25 steps)
 
 
 def test_swimmer_resume_is_bit_identical(tmp_path):
