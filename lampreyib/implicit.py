@@ -486,7 +486,11 @@ class ImplicitCoupling:
         of the old and new positions, Ū the nodes' mean velocity, W = Ū − U^n, F the force
         applied), where it advances its state, and ``free`` (whether the structure is free, so
         that its net torque is kept zero).
-    tol, maxiter : GMRES's relative tolerance and most iterations per step.
+    tol, maxiter : GMRES's relative tolerance and most iterations per solve.
+    max_refine : where the linearization has ``refine(W) -> None or (ΔF₀, D)`` (the forces
+        linearised again about the solved step; the swimmer's muscles, whose force–velocity
+        factor has a kink and clips), at most this many further solves per step, each from the
+        last solution.
     precond : 'grid' (:class:`GridMobility`, exact where it is built), or 'none'.
     precond_every : steps between rebuilds of the preconditioner; it is also rebuilt after a
         step whose solve needed more than ``precond_iters`` iterations. A rebuild costs a dense
@@ -496,7 +500,7 @@ class ImplicitCoupling:
     """
 
     def __init__(self, integrator, linearization, tol=1e-6, maxiter=60, precond="grid", precond_every=25,
-                 precond_iters=16):
+                 precond_iters=16, max_refine=3):
         if precond not in ("grid", "none"):
             raise LampreyError(f"precond must be 'grid' or 'none', got {precond!r}")
         if not (tol > 0 and tol < 1):
@@ -522,6 +526,8 @@ class ImplicitCoupling:
         self.iterations = 0       # cumulative Krylov iterations
         self.solves = 0           # steps solved
         self.pc_builds = 0
+        self.refinements = 0      # cumulative re-linearisations (linearization.refine)
+        self.max_refine = int(max_refine)
 
     # -- products ------------------------------------------------------------------------
     def _spread(self, F, out_u, out_v):
@@ -677,6 +683,19 @@ class ImplicitCoupling:
                     W, k, res, ok = fgmres(matvec, b, psolve, self.tol, self.maxiter)
                     if self._fresh:
                         self.pc_iters = k
+                    refine = getattr(self.lin, "refine", None)
+                    n_ref = 0
+                    while ok and refine is not None and n_ref < self.max_refine:
+                        upd = refine(W)
+                        if upd is None:
+                            break
+                        dF0, D = upd   # the forces linearised again about the solved step (semi-smooth Newton)
+                        F0 = F0 + dF0
+                        b = b + self._mobility(np.ascontiguousarray(dF0), dt).ravel()
+                        W, k2, res, ok = fgmres(matvec, b, psolve, self.tol, self.maxiter, x0=W)
+                        k += k2
+                        n_ref += 1
+                    self.refinements += n_ref
                 self.last_iters, self.last_residual = k, res
                 self.iterations += k
                 self.solves += 1

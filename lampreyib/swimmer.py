@@ -134,7 +134,10 @@ class Swimmer:
 
             self._bendK = None if self.bending is None else self.bending.stiffness_matrix()
             self._blocks = None
-            lin = SimpleNamespace(linearize=self._linearize, commit=self._commit, free=True)
+            #: the muscle tension applied may differ from the kernel's at the step's final length and
+            #: rate by this fraction of Fmax before the step is linearised again there (lampreyib.implicit)
+            self._refine_tol = 1e-3
+            lin = SimpleNamespace(linearize=self._linearize, commit=self._commit, refine=self._refine, free=True)
         self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
                                max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain,
                                node_filter=self.node_filter, scheme=self.scheme,
@@ -237,9 +240,7 @@ class Swimmer:
         stiffness ∂T/∂L along the link (beside its tension's geometric stiffness) and 𝒞 as a
         damper ∂T/∂(dL/dt) along it, through the rate smoothing and filter where they are on;
         the link damping is a damper along every link. Returns (F₀, D, D_pc), D_pc the same
-        with the rate smoothing left out of the muscles' damper (for the preconditioner)."""
-        from scipy.sparse.linalg import LinearOperator
-
+        matrix in factors (lampreyib.implicit.FactoredSum) for the preconditioner."""
         from . import _muscle
         from .implicit import LinkBlocks
 
@@ -273,63 +274,108 @@ class Swimmer:
         ratio = np.divide(st.link_R, L, out=np.zeros_like(L), where=L > 0)
         tl = np.divide(T, L, out=np.zeros_like(L), where=L > 0)
         half = 0.5 * dt
-        TL = scale * dPdL / self.L0          # ∂T/∂L of each muscle, dyn/cm per cm
-        TV = scale * dPdV                    # ∂T/∂V_m, V_m in L0/s
         c_par = half * Keff
-        c_perp = half * (Keff * (1.0 - ratio) + tl)
-        ma = d._links_a
-        c_par[ma] += half * TL + f * TV / self.L0
         if self.beta > 0:
             c_par += self._cK
-        D_links = self._blocks.matrix(n, c_par, c_perp, extra_scale=half)
-        D = D_pc = D_links
-        nm = n[ma]
-        ia, ib = d._ia, d._ib
-        if self._smooth is not None and np.any(TV):
-            from scipy.sparse import diags, identity
-
-            from .implicit import FactoredSum, link_gradient
-
-            S = self._smooth
-            w = f * TV / self.L0
-            # the damper through the smoothing, C = G diag(f T_V) S diag(1/L0) Gᵀ, less the part
-            # S → I already in D_links
-            D_pc = FactoredSum(D_links, [(link_gradient(X, ia, ib, N),
-                                          diags(f * TV) @ (S - identity(S.shape[0], format="csr")) @ diags(1.0 / self.L0))])
-
-            def corr(x):
-                x = x.reshape(-1, 2)
-                rate = np.einsum("ij,ij->i", nm, x[ib] - x[ia])
-                y = w * (S @ rate - rate)
-                out = np.zeros((N, 2))
-                for c in range(2):
-                    out[:, c] = np.bincount(ib, y * nm[:, c], minlength=N) - np.bincount(ia, y * nm[:, c], minlength=N)
-                return out.ravel()
-
-            D = LinearOperator(D_links.shape, matvec=lambda x: D_links @ x + corr(x), dtype=np.float64)
-        self._lin = (X, Lm, V_rel, Vm, u, scale * Pc, TL, TV, nm, f, scale)
+        self._lin = {"X": X, "Lm": Lm, "V_rel": V_rel, "Vm": Vm, "u": u, "Tm": scale * Pc,
+                     "TL": scale * dPdL / self.L0,   # ∂T/∂L of each muscle, dyn/cm per cm
+                     "TV": scale * dPdV,             # ∂T/∂V_m, V_m in L0/s
+                     "n": n, "nm": n[d._links_a], "f": f, "scale": scale, "half": half, "c_par": c_par,
+                     "c_perp": half * (Keff * (1.0 - ratio) + tl), "N": N}
+        D, D_pc = self._muscle_D()
         return F, D, D_pc
+
+    def _muscle_D(self):
+        """D and its factored form from the linearisation in self._lin (its muscle slopes TL, TV)."""
+        from scipy.sparse import diags, identity
+        from scipy.sparse.linalg import LinearOperator
+
+        from .implicit import FactoredSum, link_gradient
+
+        c = self._lin
+        d = self.drive
+        ma, ia, ib, nm, N = d._links_a, d._ia, d._ib, c["nm"], c["N"]
+        f, TV = c["f"], c["TV"]
+        c_par = c["c_par"].copy()
+        c_par[ma] += c["half"] * c["TL"] + f * TV / self.L0
+        D_links = self._blocks.matrix(c["n"], c_par, c["c_perp"], extra_scale=c["half"])
+        if self._smooth is None or not np.any(TV):
+            return D_links, D_links
+        S = self._smooth
+        w = f * TV / self.L0
+        # the damper through the smoothing, C = G diag(f T_V) S diag(1/L0) Gᵀ, less the part
+        # S → I already in D_links
+        D_pc = FactoredSum(D_links, [(link_gradient(c["X"], ia, ib, N),
+                                      diags(f * TV) @ (S - identity(S.shape[0], format="csr")) @ diags(1.0 / self.L0))])
+
+        def matvec(x):
+            y = D_links @ x
+            x = x.reshape(-1, 2)
+            rate = np.einsum("ij,ij->i", nm, x[ib] - x[ia])
+            q = w * (S @ rate - rate)
+            y = y.reshape(-1, 2)
+            for k in range(2):
+                y[:, k] += np.bincount(ib, q * nm[:, k], minlength=N) - np.bincount(ia, q * nm[:, k], minlength=N)
+            return y.ravel()
+
+        return LinearOperator(D_links.shape, matvec=matvec, dtype=np.float64), D_pc
+
+    def _final_inputs(self, dX, W):
+        """The muscles' length (L0) and the rate they see (L0/s) at the step's end, for the node
+        displacement dX from X^{n+½} and the velocity change W; and the length change (cm) and
+        the links' raw rate (L0/s)."""
+        c = self._lin
+        ia, ib, nm = self.drive._ia, self.drive._ib, c["nm"]
+        dL = np.einsum("ij,ij->i", nm, dX[ib] - dX[ia])
+        V_rel_f = c["V_rel"] + np.einsum("ij,ij->i", nm, W[ib] - W[ia]) / self.L0
+        V_m = V_rel_f if self._smooth is None else self._smooth @ V_rel_f
+        Vm_f = self._Vm + c["f"] * (V_m - self._Vm) if self.tau_v > 0 else np.array(V_m, dtype=np.float64)
+        return np.ascontiguousarray(c["Lm"] + dL / self.L0), np.ascontiguousarray(Vm_f), dL, V_rel_f
+
+    def _refine(self, W):
+        """(lampreyib.implicit) The muscle tension of the solved step against the kernel's at the
+        same final length and rate: None where they agree to ``_refine_tol`` × Fmax; else the
+        linearisation again, about the final length and rate (a semi-smooth Newton step: the
+        force–velocity factor has a kink at vc = 0 and clips), as the force change at W = 0
+        and the new D."""
+        from . import _muscle
+
+        c = self._lin
+        W = W.reshape(-1, 2)
+        Lf, Vf, dL, _ = self._final_inputs(c["half"] * W, W)
+        bk = self.bank
+        Pc = np.empty(bk.n)
+        _muscle.step(bk.state.copy(), Lf, Vf, c["u"], self.dt, bk._p, bk._flags, bk._spring, Pc)
+        Tk = c["scale"] * Pc
+        dVm = Vf - c["Vm"]
+        T_lin = c["Tm"] + c["TL"] * dL + c["TV"] * dVm
+        if not T_lin.size or np.max(np.abs(Tk - T_lin)) <= self._refine_tol * max(self.Fmax, 1e-300):
+            return None
+        dPdL, dPdV = self._muscle_slopes(Lf, Vf)
+        TL = c["scale"] * dPdL / self.L0
+        TV = c["scale"] * dPdV
+        Tm = Tk - TL * dL - TV * dVm            # the new model's tension at W = 0
+        dT = Tm - c["Tm"]
+        ia, ib, nm, N = self.drive._ia, self.drive._ib, c["nm"], c["N"]
+        dF = np.zeros((N, 2))
+        for k in range(2):   # a tension along each muscle link: +T n on node a, −T n on node b
+            dF[:, k] = np.bincount(ia, dT * nm[:, k], minlength=N) - np.bincount(ib, dT * nm[:, k], minlength=N)
+        c["Tm"], c["TL"], c["TV"] = Tm, TL, TV
+        D, _ = self._muscle_D()
+        return dF, D
 
     def _commit(self, t, Xbar, Ubar, W, F):
         """The step's end (lampreyib.implicit): the muscles advance with the final length and
         rate (linear in the step's change, as the force applied is), and the work is integrated
         with the tension applied at the final rate."""
-        X, Lm, V_rel, Vm_p, u, Tm, TL, TV, nm, f, scale = self._lin
-        ia, ib = self.drive._ia, self.drive._ib
-        dX = Xbar - X
-        dL = np.einsum("ij,ij->i", nm, dX[ib] - dX[ia])           # link length change from X^{n+½}, cm
-        V_rel_f = V_rel + np.einsum("ij,ij->i", nm, W[ib] - W[ia]) / self.L0
-        V_m = V_rel_f if self._smooth is None else self._smooth @ V_rel_f
-        if self.tau_v > 0:
-            self._Vm += f * (V_m - self._Vm)
-        else:
-            self._Vm[:] = V_m
-        self._Lm = np.ascontiguousarray(Lm + dL / self.L0)
-        self._u = u
-        Pc = self.bank.step(self._Lm, self._Vm, u, self.dt)
-        T_lin = Tm + TL * dL + TV * (self._Vm - Vm_p)
-        if self.Fmax > 0:
-            err = float(np.max(np.abs(scale * Pc - T_lin))) / self.Fmax if T_lin.size else 0.0
+        c = self._lin
+        self._Lm, Vm_f, dL, V_rel_f = self._final_inputs(Xbar - c["X"], W)
+        self._Vm[:] = Vm_f
+        self._u = c["u"]
+        Pc = self.bank.step(self._Lm, self._Vm, self._u, self.dt)
+        T_lin = c["Tm"] + c["TL"] * dL + c["TV"] * (self._Vm - c["Vm"])
+        if self.Fmax > 0 and T_lin.size:
+            err = float(np.max(np.abs(c["scale"] * Pc - T_lin))) / self.Fmax
             self.muscle_linearization_error = max(self.muscle_linearization_error, err)
         self.force[:] = T_lin
         np.multiply(V_rel_f, self.L0, out=self.dLdt)

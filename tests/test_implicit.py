@@ -266,8 +266,8 @@ def test_muscle_slopes_are_the_kernels():
 def test_free_swimmer_has_zero_net_force_and_torque_and_works_at_the_final_rate():
     """VLWσ on the quick grid at 10× the explicit stiff-link limit with no rate filter: at every
     step the force the fluid receives (spread at X^{n+½}) has zero net force and torque (1e-12
-    of Σ|F|), the muscles pull, and the rate in the work is the links' rate of the nodes' final
-    velocity (to round-off)."""
+    of Σ|F|), the muscles pull, the rate in the work is the links' rate of the nodes' final
+    velocity (to round-off), and the muscle tension applied is the kernel's at that rate."""
     from lampreyib.swimmer import Swimmer
 
     cfg, dt_c = implicit_swimmer(t_end=0.3)
@@ -285,7 +285,11 @@ def test_free_swimmer_has_zero_net_force_and_torque_and_works_at_the_final_rate(
         rate = st.link_rates(Xh, sw.ib.U)[links]
         assert np.abs(rate - sw.dLdt).max() <= 1e-12 * max(1.0, np.abs(rate).max())
     assert sw.force.max() > 0
-    assert sw.ib.implicit.iterations / sw.ib.implicit.solves < 12   # measured 5.2 (a rebuild every 25 steps)
+    assert sw.ib.implicit.iterations / sw.ib.implicit.solves < 15   # measured 5–11 (a rebuild every 25 steps)
+    # the tension applied is the kernel's at the final length and rate to 1e-3 Fmax (linearised
+    # again where a muscle passed a kink; 2e-3: the solve's own tolerance on top). Without the
+    # re-linearisation it is off by up to 0.06 Fmax (quick grid, 2.5 s).
+    assert sw.muscle_linearization_error <= 2e-3
 
 
 def test_swimmer_resume_is_bit_identical(tmp_path):
