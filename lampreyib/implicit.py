@@ -480,8 +480,9 @@ class ImplicitCoupling:
 
     linearization : an object with ``linearize(t, X, V, dt) -> (F₀, D, D_pc)`` (F₀ (N, 2);
         D = (Δt/2) 𝒦 + 𝒞 with 𝒦 = −∂F/∂X and 𝒞 = −∂F/∂V, (2N × 2N), anything that multiplies a
-        vector with ``@``, or None for none; D_pc a sparse matrix equal or close to D, for the
-        preconditioner, or None for D itself) evaluated without advancing any
+        vector with ``@``, or None for none; D_pc a sparse matrix or :class:`FactoredSum` equal or
+        close to D, for the preconditioner, or a function returning one (called only where the
+        preconditioner is rebuilt), or None for D itself) evaluated without advancing any
         state of its own, ``commit(t, X̄, Ū, W, F)`` called once the step is done (X̄ the mean
         of the old and new positions, Ū the nodes' mean velocity, W = Ū − U^n, F the force
         applied), where it advances its state, and ``free`` (whether the structure is free, so
@@ -585,6 +586,8 @@ class ImplicitCoupling:
         stale = (self._pc is None or self.pc_dt != dt or fl.nstep - self.pc_step >= self.precond_every
                  or self.last_iters > self.precond_iters)
         if stale:
+            if callable(D) and not hasattr(D, "shape"):
+                D = D()
             self.pc_X = np.array(X, copy=True)
             self.pc_D = D if isinstance(D, FactoredSum) else FactoredSum(D.tocsr(copy=True))
             self.pc_dt = dt

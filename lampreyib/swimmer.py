@@ -240,7 +240,8 @@ class Swimmer:
         stiffness ∂T/∂L along the link (beside its tension's geometric stiffness) and 𝒞 as a
         damper ∂T/∂(dL/dt) along it, through the rate smoothing and filter where they are on;
         the link damping is a damper along every link. Returns (F₀, D, D_pc), D_pc the same
-        matrix in factors (lampreyib.implicit.FactoredSum) for the preconditioner."""
+        matrix in factors (lampreyib.implicit.FactoredSum) for the preconditioner, or a function
+        that makes them."""
         from . import _muscle
         from .implicit import LinkBlocks
 
@@ -303,10 +304,12 @@ class Swimmer:
             return D_links, D_links
         S = self._smooth
         w = f * TV / self.L0
-        # the damper through the smoothing, C = G diag(f T_V) S diag(1/L0) Gᵀ, less the part
-        # S → I already in D_links
-        D_pc = FactoredSum(D_links, [(link_gradient(c["X"], ia, ib, N),
-                                      diags(f * TV) @ (S - identity(S.shape[0], format="csr")) @ diags(1.0 / self.L0))])
+
+        def D_pc():
+            # the damper through the smoothing, C = G diag(f T_V) S diag(1/L0) Gᵀ, less the part
+            # S → I already in D_links (made only where the preconditioner is rebuilt)
+            return FactoredSum(D_links, [(link_gradient(c["X"], ia, ib, N),
+                                          diags(f * TV) @ (S - identity(S.shape[0], format="csr")) @ diags(1.0 / self.L0))])
 
         def matvec(x):
             y = D_links @ x
