@@ -29,14 +29,23 @@ Since u^{n+1} is linear in F, Ū = U_b + 𝕄 F with U_b = J(u^n + H r^n)/2 and 
 
 It is solved by GMRES (right-preconditioned, so that the residual it reports is the true
 one), from the right-hand side computed with one fluid solve of r^n + S F₀/ρ. The
-preconditioner is I + 𝕄_loc D factorised by SuperLU: 𝕄_loc holds the node pairs within a
-few h of each other, 𝕄_loc,ij = T(X_i − X_j) from a table T of the grid's own response
-(the same solve H and delta kernel; one unit force at a few sub-cell positions, averaged) made
-once per grid and Δt. The node motion's stiff modes are at the grid scale, where that local
-mobility is close to the true one; the far field it leaves out acts on smooth modes, on which
-D is small. The factorisation is kept for ``precond_every`` steps (or until a solve needs
-many more iterations than the first one after it was made), and the positions and D it was made
-from are part of the saved state, so a resumed run rebuilds the same one.
+preconditioner (:class:`GridMobility`) inverts I + 𝕄 D exactly at the positions and D it is
+built from: H is translation invariant on the periodic grid, so restricted to the grid values
+the nodes' stencils touch (a band along the body: 265 values on the quick grid, 750 on the
+paper's) it is a dense matrix read off the response to one impulse per component, and the
+Woodbury identity turns the inverse into a dense LU of that size. (A local approximation of
+𝕄 in the nodes' own unknowns, their pairs within a few h, was tried first: truncated, it is
+indefinite, and with D large on the stiff modes it made GMRES slower than no preconditioner;
+𝕄 ≈ c·J S, the projection left out, did not help either.) Right after a rebuild a solve
+takes 1–2 iterations; the factorisation is kept for ``precond_every`` steps (or until a step
+needs more than ``precond_iters``), over which a solve takes 6–9. The positions and D it was
+made from are part of the saved state, so a resumed run rebuilds the same one.
+
+The swimmer's muscles have a force–velocity factor with a kink at vc = 0 and clips; where
+the tension applied and the muscle kernel's at the step's final length and rate differ by more
+than 1e-3 Fmax, the linearization's ``refine`` linearises them again about the solved step and
+the system is solved again from the last solution (a semi-smooth Newton step; at most
+``max_refine``).
 
 With the solved W the fluid is advanced exactly as in the explicit step with the force F, and
 the nodes move with the interpolated mean of the old and new velocities; so the power the
@@ -51,7 +60,6 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from . import ib
 from .errors import LampreyError

@@ -14,6 +14,13 @@
 3. the structure forces are spread to the fluid, which is advanced, and the nodes move with
    the interpolated velocity.
 
+With ``numerics.scheme = "implicit"`` (lampreyib.implicit) steps 1–2 are taken at the step's
+own midpoint and mean velocity instead, linearised about the predictor (the links' tangent
+stiffness, the spine's bending, each muscle's ∂T/∂L and ∂T/∂(dL/dt) through the rate smoothing
+and filter) and solved with the fluid; the muscles advance once per step with the final length
+and rate, the tension applied is the kernel's there (to 1e-3 Fmax), and the work below is
+integrated with that tension and rate.
+
 The work of every segment, −F_i·dL_i/dt, is integrated every step into cumulative positive
 and negative parts (exact energetics at any output rate). A second split, at the length rate
 the muscles see (smoothed and filtered, see :class:`lampreyib.config.NumericsConfig`), is
