@@ -8,8 +8,8 @@ import numpy as np
 
 from . import energetics as en
 from . import kinematics as kin
-from .errors import LampreyError
-from .store import Run, has_step_parts_per_segment, run_pool_groups, work_splits
+from .errors import LampreyError, check_number
+from .store import Run, failure_text, has_step_parts_per_segment, run_pool_groups, work_splits
 
 
 def spine_turns(run):
@@ -38,7 +38,12 @@ def analysis_window(t_end, period=1.0, skip_cycles=6):
 
 def analyze(run_dir, omega=0.2, skip_cycles=6, t0=None, t1=None):
     """The numbers of ``lampreyib analyze``: U_Ls, A_L, St, Re, wavelength_L, wave_speed_Ls,
-    phase_lag, CoT (mJ cm⁻¹ g⁻¹), CP, plus sim_time_s and wall_s from the provenance."""
+    phase_lag, CoT (mJ cm⁻¹ g⁻¹), CP, plus sim_time_s and wall_s from the provenance. ``omega``,
+    the cost of negative work relative to positive work, is in [0, 1] (0: free; 1: as costly)."""
+    omega = check_number("analysis", "omega", omega, allow_zero=True)
+    if omega > 1:
+        raise LampreyError(f"analysis omega = {omega!r}; expected a number in [0, 1] (the cost of negative work "
+                           "relative to positive work)")
     run, tn, Xm, com_n, t0, t1 = _steady_midline(run_dir, skip_cycles, t0, t1)
     t_end = float(tn[-1])
     cfg = run.config
@@ -96,6 +101,8 @@ def _steady_midline(run_dir, skip_cycles, t0, t1):
     midline nodes, the width-weighted centre of mass at those frames, t0, t1), with [t0, t1] the
     analysis window unless given."""
     run = Run(run_dir)
+    if run.failure is not None:
+        raise LampreyError(f"{run_dir}: the run {failure_text(run.failure)}; there is no finished run to analyse")
     if not run.metadata:
         raise LampreyError(f"{run_dir}: the run has not finished (no run.h5); analyse it when it is done")
     nodes, energy = run["nodes"], run["energy"]

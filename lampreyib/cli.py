@@ -3,6 +3,7 @@
 Each subcommand lives in the module that owns its physics; this file only wires them.
 A module that provides a subcommand exposes ``add_arguments(parser)`` and ``main(args) -> int``.
 Errors that come from bad input (:class:`lampreyib.errors.LampreyError`, ``FileNotFoundError``)
+or from the machine (any other ``OSError``: a full disk, a read-only folder; ``MemoryError``)
 are printed as one line on stderr with exit status 2.
 """
 import argparse
@@ -52,6 +53,36 @@ def _unavailable(name, exc):
     return 2
 
 
+#: the largest seed accepted (numpy takes any integer ≥ 0; 2^63 keeps it an int64 everywhere)
+MAX_SEED = 2 ** 63
+
+
+def check_options(args):
+    """Checks of options that several commands share, before any work: a ``--seed`` in
+    [0, MAX_SEED), every ``--omega`` (the relative cost of negative work) in [0, 1], and a
+    figure's ``--out`` with a suffix that matplotlib can write."""
+    import math
+
+    om = getattr(args, "omega", None)
+    for w in (om if isinstance(om, list) else [] if om is None else [om]):
+        if not (isinstance(w, float) and math.isfinite(w) and 0.0 <= w <= 1.0):
+            raise LampreyError(f"--omega {w}: expected a number in [0, 1] (the cost of negative work relative "
+                               "to positive work)")
+    seed = getattr(args, "seed", None)
+    if isinstance(seed, int) and not 0 <= seed < MAX_SEED:
+        raise LampreyError(f"--seed {seed}: expected an integer in [0, 2^63)")
+    if getattr(args, "muscle_command", None) == "fig4" and getattr(args, "out", None):
+        import os
+
+        ext = os.path.splitext(args.out)[1].lstrip(".").lower()
+        if ext:
+            from matplotlib.backend_bases import FigureCanvasBase
+
+            known = FigureCanvasBase.get_supported_filetypes()
+            if ext not in known:
+                raise LampreyError(f"--out {args.out}: unknown figure format {ext!r} (known: {', '.join(sorted(known))})")
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -59,9 +90,18 @@ def main(argv=None):
         parser.print_help()
         return 0
     try:
+        check_options(args)
         return int(args._func(args) or 0)
     except (LampreyError, FileNotFoundError) as exc:
         print(f"lampreyib: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:   # the machine's: a full disk, a read-only or missing folder, a broken pipe
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"lampreyib: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("lampreyib: error: out of memory; use a smaller problem (a coarser grid) or a larger machine",
+              file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("lampreyib: interrupted", file=sys.stderr)

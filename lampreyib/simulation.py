@@ -12,10 +12,17 @@ so a run killed at any moment (SIGKILL included) loses at most one checkpoint in
 never leaves a broken file. ``resume`` reloads the checkpoint, discards any chunk written
 after it, and continues; since everything is decided by integer step counts and the kernels
 are deterministic, the resumed run ends in exactly the state of an uninterrupted one.
+
+Every file is checked when it is read (checkpoint and chunks carry a SHA-256 checksum), and a
+run directory is never stuck: ``restart`` (``lampreyib run --restart``) discards the partial
+output of a run that cannot be resumed (stopped before its first checkpoint, a damaged file)
+and starts it again; it leaves a finished run alone unless ``discard_finished`` is given too.
+A run whose model fails (a blow-up) records the cause in failed.json, keeping its last good
+checkpoint; a write that fails (a full disk, a read-only folder) stops the run with the last
+good checkpoint kept and no temporary file left.
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -38,17 +45,23 @@ def is_state_key(k):
     of the run's own grid come from it and are the same)."""
     return k != "checksum" and not k.startswith("runner__wall") and not k.endswith("fft_wisdom")
 STARTED_FILE = "started.json"  #: the source commit a run started from
+FAILED_FILE = store.FAILED_FILE
+read_failure, failure_text = store.read_failure, store.failure_text
+LOCK_FILE = ".lock"            #: held (flock) by the process that writes the run
+
+_checksum = store.checksum     # the checkpoint's checksum: one over its flat mapping of arrays
+
+#: the advice of every message about a run directory that cannot go on as it is
+RESTART_ADVICE = "start it again with --restart (it discards the partial output)"
 
 
-def _checksum(d):
-    h = hashlib.sha256()
-    for k in sorted(d):
-        a = np.ascontiguousarray(d[k])
-        h.update(k.encode())
-        h.update(str(a.dtype).encode())
-        h.update(str(a.shape).encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
+def steps_for(t_end, dt):
+    """The number of steps of a run to ``t_end`` with step ``dt`` (t_end / dt, rounded); a
+    LampreyError when that is not at least one step."""
+    n = int(round(float(t_end) / float(dt)))
+    if n < 1:
+        raise LampreyError(f"t_end = {t_end:g} s is less than one time step (dt = {dt:g} s): nothing to run")
+    return n
 
 
 def save_checkpoint(path, model_state, runner_state):
@@ -69,35 +82,95 @@ def load_checkpoint(path):
             d = {k: z[k] for k in z.files}
     except Exception as exc:  # zipfile.BadZipFile, ValueError, EOFError, OSError ...
         raise LampreyError(f"checkpoint {path} is corrupted and cannot be read ({type(exc).__name__}: {exc}); "
-                           "delete it to start the run again") from None
+                           f"{RESTART_ADVICE}") from None
     if "checksum" not in d:
-        raise LampreyError(f"checkpoint {path} has no checksum: not a lampreyib checkpoint")
+        raise LampreyError(f"checkpoint {path} has no checksum: not a lampreyib checkpoint; {RESTART_ADVICE}")
     want = str(d.pop("checksum"))
     if _checksum(d) != want:
-        raise LampreyError(f"checkpoint {path} is corrupted (checksum mismatch); delete it to start again")
+        raise LampreyError(f"checkpoint {path} is corrupted (checksum mismatch); {RESTART_ADVICE}")
     model = {k[len("model__"):]: v for k, v in d.items() if k.startswith("model__")}
     runner = {k[len("runner__"):]: v for k, v in d.items() if k.startswith("runner__")}
     return model, runner
 
 
-def prepare_dir(out_dir, config, resume):
-    """Check the output directory before anything is computed. Returns the Path.
+def dir_state(out_dir):
+    """What a run directory holds: 'new' (nothing of a run), 'done' (run.h5), 'failed' (a
+    blow-up recorded in failed.json), 'interrupted' (config.json and a checkpoint: resumable)
+    or 'stuck' (partial output that cannot be resumed: no checkpoint yet, or no config.json;
+    :func:`prepare_dir` with ``restart``)."""
+    out = Path(out_dir)
+    if (out / store.RUN_FILE).exists():
+        return "done"
+    has_cfg = (out / store.CONFIG_FILE).exists()
+    if has_cfg and (out / FAILED_FILE).exists():
+        return "failed"
+    if has_cfg and (out / store.CHECKPOINT_FILE).exists():
+        return "interrupted"
+    if has_cfg or (out / store.CHECKPOINT_FILE).exists() or store.chunk_files(out):
+        return "stuck"
+    return "new"
+
+
+def prepare_dir(out_dir, config, resume, restart=False, discard_finished=False):
+    """Check the output directory before anything is computed (nothing is changed). Returns
+    the Path.
 
     New run: the directory must be creatable and writable, and must not hold a run already.
-    Resume: it must hold a run of exactly this configuration."""
+    Resume: it must hold a resumable run of exactly this configuration. Restart: any run
+    directory that does not hold a finished run (or one that does, with ``discard_finished``);
+    :class:`Runner` discards its partial output when it starts."""
     out = Path(out_dir)
     cfg_path = out / store.CONFIG_FILE
+    if resume and restart:
+        raise LampreyError("--resume and --restart exclude each other: --resume continues a run, --restart "
+                           "starts it again")
+    if discard_finished and not restart:
+        raise LampreyError("--discard-finished goes with --restart only")
+    if out.exists() and not out.is_dir():
+        raise LampreyError(f"output directory {out} is a file, not a folder; choose another --out")
+    state = dir_state(out)
     if resume:
+        if cfg_path.exists():
+            old = store.read_config(cfg_path)
+            if config is not None and store.config_hash(old) != store.config_hash(config):
+                diff = sorted(_diff(old, config))[:4]
+                raise LampreyError(f"--resume: {out} holds a run of a different configuration "
+                                   f"(differs in {', '.join(diff)}); use another --out or the same configuration")
+        if state == "done":
+            raise LampreyError(f"{out} holds a finished run; nothing to resume")
         if not cfg_path.exists():
-            raise LampreyError(f"--resume: {out} holds no run to resume (no {store.CONFIG_FILE})")
-        old = json.loads(cfg_path.read_text())
-        if config is not None and store.config_hash(old) != store.config_hash(config):
-            diff = sorted(_diff(old, config))[:4]
-            raise LampreyError(f"--resume: {out} holds a run of a different configuration "
-                               f"(differs in {', '.join(diff)}); use another --out or the same configuration")
+            more = f"; {RESTART_ADVICE}" if state == "stuck" else ""
+            raise LampreyError(f"--resume: {out} holds no run to resume (no {store.CONFIG_FILE}){more}")
+        if state == "failed":
+            raise LampreyError(f"--resume: the run in {out} {failure_text(read_failure(out))}; resuming would "
+                               f"repeat it (delete {out / FAILED_FILE} to try anyway); change the configuration "
+                               f"and start it again with --restart")
+        if state == "stuck":
+            raise LampreyError(f"--resume: {out} has no checkpoint (the run stopped before its first one, or the "
+                               f"checkpoint was removed); {RESTART_ADVICE}")
+        _check_writable(out)
         return out
-    if cfg_path.exists() or (out / store.RUN_FILE).exists():
-        raise LampreyError(f"{out} already holds a run; pass --resume to continue it or choose another --out")
+    if restart:
+        if state == "done" and not discard_finished:
+            raise LampreyError(f"{out} holds a finished run ({store.RUN_FILE}); --restart leaves finished runs "
+                               f"alone: add --discard-finished to replace it, or choose another --out")
+    elif state == "done":
+        raise LampreyError(f"{out} already holds a run (finished); choose another --out, or replace it with "
+                           f"--restart --discard-finished")
+    elif state == "interrupted":
+        raise LampreyError(f"{out} already holds a run (unfinished); pass --resume to continue it, --restart to "
+                           f"start it again, or choose another --out")
+    elif state == "failed":
+        raise LampreyError(f"{out} already holds a run, which {failure_text(read_failure(out))}; pass --restart "
+                           f"to start it again, or choose another --out")
+    elif state == "stuck":
+        raise LampreyError(f"{out} already holds a run stopped before its first checkpoint (or partial output "
+                           f"without its checkpoint or configuration); pass --restart to start it again, or "
+                           f"choose another --out")
+    return _check_writable(out)
+
+
+def _check_writable(out):
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / f".write-test-{os.getpid()}"
@@ -108,10 +181,32 @@ def prepare_dir(out_dir, config, resume):
     return out
 
 
+def discard_run_files(out_dir, finished=False):
+    """Remove what a run writes in ``out_dir`` (its partial output: checkpoint, chunks,
+    failed.json, started.json, left-over temporary files; config.json last, so that a restart
+    killed half-way leaves a directory that --restart takes again), and with ``finished`` the
+    finished run too (run.h5, final_state.npz). Other files are left alone."""
+    out = Path(out_dir)
+    names = [store.CHECKPOINT_FILE, FAILED_FILE, STARTED_FILE]
+    if finished:
+        names = [store.RUN_FILE, FINAL_STATE_FILE] + names
+    for f in store.chunk_files(out) + store.stale_tmp_files(out / store.CHUNK_DIR) + store.stale_tmp_files(out):
+        os.unlink(f)
+    try:
+        (out / store.CHUNK_DIR).rmdir()
+    except OSError:   # absent, or holding files of someone else's
+        pass
+    for n in names + [store.CONFIG_FILE]:
+        try:
+            os.unlink(out / n)
+        except FileNotFoundError:
+            pass
+
+
 def _diff(a, b, prefix=""):
     keys = set(a) | set(b) if isinstance(a, dict) and isinstance(b, dict) else set()
     if not keys:
-        return [prefix or "(value)"] if a != b else []
+        return [prefix.rstrip(".") or "(value)"] if a != b else []
     out = []
     for k in keys:
         if k not in a or k not in b:
@@ -125,23 +220,29 @@ class Runner:
     """Drive ``model`` to ``t_end`` writing into ``out_dir`` (see the module docstring)."""
 
     def __init__(self, model, config, out_dir, t_end, checkpoint_every, resume=False, progress=True,
-                 stop_after_steps=None, report=None, report_every_s=60.0):
+                 stop_after_steps=None, report=None, report_every_s=60.0, restart=False, discard_finished=False):
         """progress: a tqdm bar of the simulated time on stderr. report: a callable given one line
         of text when the run starts or resumes, at the first checkpoint at least
         ``report_every_s`` seconds of wall time after the previous line, and when it ends
         (simulated time, steps/s, the wall time left): for runs whose output is a log, e.g. the
-        cases of a sweep, where bars of several processes would mix."""
+        cases of a sweep, where bars of several processes would mix. restart: discard the
+        partial output in ``out_dir`` and start again (``discard_finished``: a finished run too;
+        :func:`prepare_dir`)."""
         self.model = model
         self.config = config
         self.t_end = float(t_end)
         self.checkpoint_every = int(checkpoint_every)
         if self.checkpoint_every < 1:
             raise LampreyError("checkpoint interval must be at least one step")
-        self.n_total = int(round(self.t_end / model.dt))
+        self.n_total = steps_for(self.t_end, model.dt)
         self.progress = progress
         self.stop_after_steps = stop_after_steps  # for tests: stop (as if killed) after this many steps
-        self.out = prepare_dir(out_dir, config, resume)
+        self.out = prepare_dir(out_dir, config, resume, restart, discard_finished)
         self.resume = resume
+        self.restart = restart
+        self.discard_finished = discard_finished
+        self._ck_t = None   # simulated time of the last checkpoint written
+        self.prepared = False   # whether run() got past reading (or starting) the stored run
         self.outputs = model.outputs()
         self.buffers = {g: {} for g in self.outputs}
         self.next_chunk = 0
@@ -169,43 +270,104 @@ class Runner:
         self.buffers = {g: {} for g in self.outputs}
 
     def _checkpoint(self, wall):
-        self._flush()
-        save_checkpoint(self.out / store.CHECKPOINT_FILE, self.model.state_dict(),
-                        {"next_chunk": self.next_chunk, "nstep": self.model.nstep,
-                         "wall_s": self.wall_before + wall, "config_hash": store.config_hash(self.config)})
+        try:
+            self._flush()
+            save_checkpoint(self.out / store.CHECKPOINT_FILE, self.model.state_dict(),
+                            {"next_chunk": self.next_chunk, "nstep": self.model.nstep,
+                             "wall_s": self.wall_before + wall, "config_hash": store.config_hash(self.config)})
+        except OSError as exc:
+            raise self._write_error(exc) from None
+        self._ck_t = self.model.t
+
+    def _write_error(self, exc):
+        """A one-line LampreyError for a failed write (a full disk, a read-only folder)."""
+        kept = (f"the last good checkpoint (t = {self._ck_t:.4f} s) is kept: free space (or make the folder "
+                f"writable) and continue with --resume") if self._ck_t is not None else \
+            f"no checkpoint was written: free space (or make the folder writable) and {RESTART_ADVICE}"
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        return LampreyError(f"cannot write the output of the run in {self.out}: {exc.strerror or exc}{where}; "
+                            f"the run stopped at t = {self.model.t:.4f} s; {kept}")
+
+    def _record_failure(self, exc):
+        """failed.json: the model's error (a blow-up), when and where; the last checkpoint stays."""
+        m = self.model
+        rec = {"error": str(exc), "kind": type(exc).__name__, "t": float(m.t), "nstep": int(m.nstep),
+               "checkpoint_t": self._ck_t, "written": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+        try:
+            store.write_json(self.out / FAILED_FILE, rec)
+        except OSError:   # a full disk too: the error is raised all the same
+            pass
+
+    def _lock(self):
+        """Hold an exclusive lock on the run directory while this process writes it: two
+        processes on one run (a sweep started twice, a Dask task run again while its first
+        worker still runs) would mix their output."""
+        import fcntl
+
+        fh = open(self.out / LOCK_FILE, "a")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            raise LampreyError(f"{self.out} is being written by another process (it holds {LOCK_FILE}); "
+                               "wait for it to end, or stop it") from None
+        return fh
 
     # -- the loop --------------------------------------------------------------------
     def run(self):
+        self.out.mkdir(parents=True, exist_ok=True)
+        lock = self._lock()
+        try:
+            return self._run()
+        finally:
+            lock.close()
+
+    def _run(self):
         m = self.model
         cfg_path = self.out / store.CONFIG_FILE
+        # what an earlier process killed inside a write left (a write in progress is this process's)
+        for f in store.stale_tmp_files(self.out) + store.stale_tmp_files(self.out / store.CHUNK_DIR):
+            os.unlink(f)
         if self.resume:
+            # prepare_dir is checked again: the directory may have changed since the Runner was made
+            prepare_dir(self.out, self.config, True)
             ck = self.out / store.CHECKPOINT_FILE
-            if (self.out / store.RUN_FILE).exists():
-                raise LampreyError(f"{self.out} holds a finished run; nothing to resume")
-            if not ck.exists():
-                raise LampreyError(f"--resume: {self.out} has no checkpoint yet; start the run again")
             state, rs = load_checkpoint(ck)
             if str(rs["config_hash"]) != store.config_hash(self.config):
-                raise LampreyError(f"checkpoint in {self.out} belongs to a different configuration")
+                raise LampreyError(f"checkpoint in {self.out} belongs to a different configuration; {RESTART_ADVICE}")
             m.load_state(state)
             self.next_chunk = int(rs["next_chunk"])
             self.wall_before = float(rs["wall_s"])
-            for f in store.chunk_files(self.out):  # chunks written after the checkpoint are stale
-                if int(Path(f).stem) >= self.next_chunk:
+            self._ck_t = m.t
+            have = {int(Path(f).stem): f for f in store.chunk_files(self.out)}
+            for i, f in have.items():  # chunks written after the checkpoint are stale
+                if i >= self.next_chunk:
                     os.unlink(f)
+            missing = [i for i in range(self.next_chunk) if i not in have]
+            if missing:
+                raise LampreyError(f"chunk {store.chunk_path(self.out, missing[0])} of the run in {self.out} is "
+                                   f"missing ({len(missing)} of {self.next_chunk}); {store.CHUNK_ADVICE}")
+            for i in range(self.next_chunk):   # the output so far is checked now, not at the end
+                store.read_h5(have[i], store.CHUNK_ADVICE)
         else:
-            def w(tmp):
-                Path(tmp).write_text(json.dumps(self.config, indent=1, sort_keys=True))
-            store.atomic_write(cfg_path, w)
-            # the source the run starts from (provenance names it, not the tree at the end)
-            commit, dirty = store.git_commit(paths=["lampreyib", "ext", "setup.py"])
+            if self.restart:
+                discard_run_files(self.out, finished=self.discard_finished)
+            try:
+                def w(tmp):
+                    Path(tmp).write_text(json.dumps(self.config, indent=1, sort_keys=True))
+                store.atomic_write(cfg_path, w)
+                # the source the run starts from (provenance names it, not the tree at the end)
+                commit, dirty = store.git_commit(paths=["lampreyib", "ext", "setup.py"])
 
-            def ws(tmp):
-                Path(tmp).write_text(json.dumps({"git_commit": commit, "git_dirty": dirty,
-                                                 "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}))
-            store.atomic_write(self.out / STARTED_FILE, ws)
+                def ws(tmp):
+                    Path(tmp).write_text(json.dumps({"git_commit": commit, "git_dirty": dirty,
+                                                     "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}))
+                store.atomic_write(self.out / STARTED_FILE, ws)
+            except OSError as exc:
+                raise self._write_error(exc) from None
             self._sample()  # the initial frame
             self._checkpoint(0.0)
+        self.prepared = True
         bar = self._bar()
         t0 = time.perf_counter()
         steps_this_session = 0
@@ -215,7 +377,13 @@ class Runner:
         last_report = t0
         try:
             while m.nstep < self.n_total:
-                m.step()
+                try:
+                    m.step()
+                except LampreyError as exc:   # the model failed (a blow-up): recorded, the checkpoint kept
+                    self._record_failure(exc)
+                    kept = f"; the last checkpoint (t = {self._ck_t:.4f} s) is kept" if self._ck_t is not None else ""
+                    exc.args = (f"{exc} (recorded in {self.out / FAILED_FILE}{kept})",) + exc.args[1:]
+                    raise
                 steps_this_session += 1
                 self._sample()
                 if m.nstep % self.checkpoint_every == 0 or m.nstep == self.n_total:
@@ -259,11 +427,22 @@ class Runner:
                     file=sys.stderr, dynamic_ncols=True)
 
     def _finish(self, wall):
+        try:
+            return self._write_final(wall)
+        except OSError as exc:
+            raise self._write_error(exc) from None
+
+    def _write_final(self, wall):
         groups = store.concatenate(store.chunk_files(self.out))
         prov = store.provenance(self.config, wall, {"sim_time_s": self.model.t, "steps": self.model.nstep})
         started = self.out / STARTED_FILE
-        if started.exists():   # the commit the run started from; the one at the end if it differs
+        try:   # the commit the run started from; the one at the end if it differs
             st = json.loads(started.read_text())
+            if not isinstance(st, dict):
+                raise ValueError(started)
+        except (OSError, ValueError):   # absent or unreadable: the commit at the end only
+            st = None
+        if st is not None:
             if st.get("git_commit") != prov["git_commit"] or st.get("git_dirty") != prov["git_dirty"]:
                 prov["git_commit_at_end"], prov["git_dirty_at_end"] = prov["git_commit"], prov["git_dirty"]
             prov["git_commit"], prov["git_dirty"] = st.get("git_commit"), st.get("git_dirty")

@@ -4,13 +4,17 @@ A run directory holds
     config.json        the exact configuration of the run
     chunks/NNNNN.h5    output written at each checkpoint (frames since the previous one)
     checkpoint.npz     the complete state at the last checkpoint (for --resume)
+    failed.json        where the run blew up: the error, t, step (the checkpoint before it kept)
     run.h5             when the run has finished: every chunk concatenated, plus provenance
 
 Inside an HDF5 file each output group (``nodes``, ``muscle``, ``vorticity``, ``energy`` …)
 holds datasets whose first axis is the frame, and a dataset ``t`` with the frame times.
 Root attributes: ``config`` (JSON), ``provenance`` (JSON: git commit, configuration hash,
-wall time, machine). Every file is written to a temporary name, flushed to disk and renamed,
-so a run killed at any moment leaves only complete files.
+wall time, machine) and ``checksum`` (SHA-256 of every dataset and the other attributes,
+:func:`checksum`), verified whenever lampreyib reads the file (files written before it
+existed have none and are read unchecked). Every file is written to a temporary name in its
+own folder, flushed to disk and renamed, so a run killed at any moment, or a full disk,
+leaves only complete files and no temporary ones.
 """
 from __future__ import annotations
 
@@ -31,6 +35,7 @@ CHUNK_DIR = "chunks"
 RUN_FILE = "run.h5"
 CONFIG_FILE = "config.json"
 CHECKPOINT_FILE = "checkpoint.npz"
+FAILED_FILE = "failed.json"    #: why a run stopped for good (a blow-up): error, t, step
 
 
 def _h5py():
@@ -41,10 +46,30 @@ def _h5py():
     return h5py
 
 
-def atomic_write(path, writer):
-    """Call ``writer(tmp_path)`` and move the finished file to ``path`` (fsync + rename)."""
+#: what to do about a damaged chunk file (the frames between two checkpoints are lost with it)
+CHUNK_ADVICE = ("the frames it held cannot be recovered: start the run again with `lampreyib run CODE --out DIR "
+                "--restart` (it discards the partial output)")
+#: what to do about a damaged final record
+RUN_ADVICE = ("restore it from a copy, or run it again with `lampreyib run CODE --out DIR --restart "
+              "--discard-finished`")
+
+
+def tmp_name(path):
+    """The temporary name :func:`atomic_write` writes ``path`` under (same folder, hidden)."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    return path.with_name(f".{path.name}.tmp{os.getpid()}")
+
+
+def stale_tmp_files(folder):
+    """Temporary files that :func:`atomic_write` left in ``folder`` when its process was killed."""
+    return sorted(glob.glob(str(Path(folder) / ".*.tmp[0-9]*")))
+
+
+def atomic_write(path, writer):
+    """Call ``writer(tmp_path)`` and move the finished file to ``path`` (fsync + rename). On any
+    failure (a full disk included) the temporary file is removed and ``path`` is untouched."""
+    path = Path(path)
+    tmp = tmp_name(path)
     try:
         writer(tmp)
         fd = os.open(tmp, os.O_RDONLY)
@@ -59,8 +84,39 @@ def atomic_write(path, writer):
         finally:
             os.close(dfd)
     finally:
-        if tmp.exists():
+        try:
             tmp.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def checksum(d, attrs=None):
+    """SHA-256 (hex) of a mapping of arrays (nested one level, {group: {name: array}}, or flat),
+    keys sorted, each array's dtype, shape and bytes; plus ``attrs`` ({name: value}, by str)."""
+    h = hashlib.sha256()
+
+    def arrays(prefix, m):
+        for k in sorted(m):
+            v = m[k]
+            if isinstance(v, dict):
+                h.update(f"group {prefix}{k}".encode())
+                arrays(f"{prefix}{k}/", v)
+                continue
+            a = np.ascontiguousarray(v)
+            h.update((prefix + k).encode())
+            h.update(str(a.dtype).encode())
+            h.update(str(a.shape).encode())
+            h.update(a.tobytes())
+
+    arrays("", d)
+    for k in sorted(attrs or {}):
+        h.update(f"attr {k}={attrs[k]}".encode())
+    return h.hexdigest()
+
+
+def _stored_attr(v):
+    """An attribute as write_h5 stores it: numbers and strings as they are, the rest as JSON."""
+    return v if isinstance(v, (int, float, str)) else json.dumps(v)
 
 
 def write_json(path, obj, indent=1):
@@ -144,36 +200,57 @@ def provenance(config, wall_s, extra=None):
 
 
 def write_h5(path, groups, attrs=None, compress=True):
-    """Write {group: {name: array}} (+ root attributes, JSON-encoded when not scalars) atomically."""
+    """Write {group: {name: array}} (+ root attributes, JSON-encoded when not scalars, and the
+    ``checksum`` of it all) atomically. The file is made in memory and written with one plain
+    write, so that a full disk is an OSError here (HDF5 itself may crash writing to one)."""
+    import io
+
     h5py = _h5py()
+    groups = {g: {k: np.asarray(a) for k, a in dsets.items()} for g, dsets in groups.items()}
+    stored = {k: _stored_attr(v) for k, v in (attrs or {}).items()}
+    if "checksum" in stored:
+        raise LampreyError("write_h5: 'checksum' is the file's own attribute")
+    buf = io.BytesIO()
+    with h5py.File(buf, "w") as f:
+        for g, dsets in groups.items():
+            grp = f.require_group(g)
+            for k, a in dsets.items():
+                kw = {}
+                if compress and a.size > 1024:
+                    kw = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+                grp.create_dataset(k, data=a, **kw)
+        for k, v in stored.items():
+            f.attrs[k] = v
+        f.attrs["checksum"] = checksum(groups, stored)
 
     def w(tmp):
-        with h5py.File(tmp, "w") as f:
-            for g, dsets in groups.items():
-                grp = f.require_group(g)
-                for k, a in dsets.items():
-                    a = np.asarray(a)
-                    kw = {}
-                    if compress and a.size > 1024:
-                        kw = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
-                    grp.create_dataset(k, data=a, **kw)
-            for k, v in (attrs or {}).items():
-                f.attrs[k] = v if isinstance(v, (int, float, str)) else json.dumps(v)
+        with open(tmp, "wb") as fh:
+            fh.write(buf.getbuffer())
 
     atomic_write(path, w)
 
 
-def read_h5(path):
-    """{group: {name: array}}, attrs of one file."""
+def read_h5(path, advice=None):
+    """{group: {name: array}}, attrs of one file, its checksum verified where it has one. A file
+    that cannot be read, or whose checksum does not match, is a LampreyError naming it, with
+    ``advice`` (what to do) appended."""
     h5py = _h5py()
     out = {}
+    tail = f"; {advice}" if advice else ""
     try:
         with h5py.File(path, "r") as f:
             for g in f:
                 out[g] = {k: f[g][k][()] for k in f[g]}
             attrs = {k: f.attrs[k] for k in f.attrs}
-    except OSError as exc:
-        raise LampreyError(f"cannot read {path}: {exc}") from None
+    except FileNotFoundError:
+        raise
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:   # truncated, or damaged in HDF5's own structures
+        raise LampreyError(f"{path} is corrupted and cannot be read ({type(exc).__name__}: {exc}){tail}") from None
+    want = attrs.pop("checksum", None)
+    if want is not None:
+        want = want.decode() if isinstance(want, bytes) else str(want)
+        if checksum(out, {k: (v.decode() if isinstance(v, bytes) else v) for k, v in attrs.items()}) != want:
+            raise LampreyError(f"{path} is corrupted (checksum mismatch){tail}")
     return out, attrs
 
 
@@ -185,10 +262,10 @@ def chunk_files(run_dir):
     return sorted(glob.glob(str(Path(run_dir) / CHUNK_DIR / "[0-9][0-9][0-9][0-9][0-9].h5")))
 
 
-def concatenate(files):
+def concatenate(files, advice=CHUNK_ADVICE):
     groups = {}
     for fpath in files:
-        g, _ = read_h5(fpath)
+        g, _ = read_h5(fpath, advice)
         for name, dsets in g.items():
             tgt = groups.setdefault(name, {})
             for k, a in dsets.items():
@@ -196,17 +273,54 @@ def concatenate(files):
     return {g: {k: np.concatenate(v, axis=0) for k, v in d.items()} for g, d in groups.items()}
 
 
+def read_config(path):
+    """The configuration stored in a run directory's config.json, or a LampreyError that names
+    the file and what to do when it is not readable JSON."""
+    try:
+        d = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise LampreyError(f"{path} is corrupted ({type(exc).__name__}: {exc}); the run in {Path(path).parent} "
+                           f"cannot be resumed: start it again with `lampreyib run CODE --out DIR --restart`") from None
+    if not isinstance(d, dict):
+        raise LampreyError(f"{path} is not a configuration (a JSON object); start the run again with "
+                           f"`lampreyib run CODE --out DIR --restart`")
+    return d
+
+
+def read_failure(run_dir):
+    """The record of failed.json ({error, t, nstep, ...}) of a run that blew up, or None."""
+    p = Path(run_dir) / FAILED_FILE
+    try:
+        d = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError) as exc:
+        return {"error": f"(its record {p} is unreadable: {type(exc).__name__})"}
+    return d if isinstance(d, dict) else {"error": str(d)}
+
+
+def failure_text(rec):
+    """One line about a recorded failure (:func:`read_failure`)."""
+    t = rec.get("t")
+    at = f" at t = {t:.4f} s" if isinstance(t, (int, float)) and not isinstance(t, bool) else ""
+    return f"blew up{at}: {rec.get('error', '?')}"
+
+
 class Run:
     """A stored run, finished (run.h5) or in progress (chunks): ``run[group][name]`` arrays,
-    ``run.config``, ``run.provenance``, ``run.finished``."""
+    ``run.config``, ``run.provenance``, ``run.finished``, ``run.failure`` (the record of a run
+    that blew up, :func:`read_failure`, or None)."""
 
     def __init__(self, run_dir):
         self.dir = Path(run_dir)
         if not self.dir.is_dir():
             raise LampreyError(f"{run_dir} is not a run directory")
         final = self.dir / RUN_FILE
+        self.failure = None if final.exists() else read_failure(self.dir)
         if final.exists():
-            self.groups, attrs = read_h5(final)
+            self.groups, attrs = read_h5(final, RUN_ADVICE)
             self.config = json.loads(attrs["config"])
             self.provenance = json.loads(attrs["provenance"])
             self.metadata = json.loads(attrs["metadata"]) if "metadata" in attrs else {}
@@ -215,7 +329,7 @@ class Run:
             cfg = self.dir / CONFIG_FILE
             if not cfg.exists():
                 raise LampreyError(f"{run_dir} holds no run (no {RUN_FILE} or {CONFIG_FILE})")
-            self.config = json.loads(cfg.read_text())
+            self.config = read_config(cfg)
             self.groups = concatenate(chunk_files(self.dir))
             self.provenance = {}
             self.metadata = {}
@@ -365,6 +479,11 @@ def compact(run_dir, out_dir, midline_every=4, muscle_every=2, muscle_window=Non
     ["vorticity_h"]`` is their spacing. Readable by :class:`Run` and by
     :func:`lampreyib.analysis.analyze` like the full file.
     """
+    target, source = Path(out_dir) / RUN_FILE, Path(run_dir) / RUN_FILE
+    if Path(out_dir).resolve() == Path(run_dir).resolve() or \
+            (target.exists() and source.exists() and os.path.samefile(target, source)):
+        raise LampreyError(f"compact: {out_dir} is the run's own folder {run_dir}; the compact form would replace "
+                           "the full run: choose another output folder")
     run = Run(run_dir)
     if not run.finished:
         raise LampreyError(f"{run_dir}: only a finished run can be compacted")
