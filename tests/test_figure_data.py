@@ -243,8 +243,9 @@ def _flat(d, pre=()):
 
 def test_committed_study_is_the_paper_profile():
     """figures/data/paper is the study the book's Results read as `lampreyib run CODE --profile
-    paper`: every stored run there has exactly that profile's configuration (its code the one it
-    is filed under; an entry the stored configuration lacks reads as its default) and carries its
+    paper` on the wide body: every stored run there has exactly that profile's configuration with
+    the wide body (its code the one it is filed under; an entry the stored configuration lacks
+    reads as its default, a missing width profile as the wide one) and carries its
     provenance. The study's earlier sets (nobend, nobendB) differ from it in the spine's bending
     only, and the first also in the FFT library (scipy.fft)."""
     from lampreyib.config import profile
@@ -254,8 +255,9 @@ def test_committed_study_is_the_paper_profile():
     if not os.path.isdir(root):
         pytest.skip(f"no {root}")
     # an entry a stored configuration lacks has its default, but fluid.fft: the runs stored before
-    # that setting existed used scipy.fft (lampreyib.config.FluidConfig)
-    dflt = {**_flat(SwimmerConfig().to_dict()), ("fluid", "fft"): "scipy"}
+    # that setting existed used scipy.fft (lampreyib.config.FluidConfig), and body.width_profile:
+    # they were written before there was one, on the wide body
+    dflt = {**_flat(SwimmerConfig().to_dict()), ("fluid", "fft"): "scipy", ("body", "width_profile"): "wide"}
     n = 0
     for c in ALL:
         d = _common.run_dir(c, root)
@@ -263,7 +265,9 @@ def test_committed_study_is_the_paper_profile():
             continue
         r = Run(d)
         assert r.provenance.get("git_commit") and r.provenance.get("wall_s"), c
+        # the stored study is the paper profile on the wide body
         a, b = _flat(r.config), _flat(profile("paper", c).to_dict())
+        b[("body", "width_profile")] = "wide"
         changed = {k for k in set(a) | set(b) if a.get(k, dflt.get(k)) != b.get(k, dflt.get(k))}
         assert not changed, (c, changed)
         n += 1
