@@ -167,9 +167,10 @@ class FluidResponse:
         return self.u, self.v
 
 
-def fgmres(matvec, b, psolve=None, tol=1e-6, maxiter=50, x0=None):
+def fgmres(matvec, b, psolve=None, tol=1e-6, maxiter=50, x0=None, rtol0=0.0):
     """Right-preconditioned (flexible) GMRES without restarts: x ≈ A⁻¹ b with ‖b − A x‖ ≤
-    tol ‖b‖, A given by ``matvec``, the preconditioner by ``psolve`` (≈ A⁻¹; None: none).
+    max(tol ‖b‖, rtol0 ‖b − A x0‖), A given by ``matvec``, the preconditioner by ``psolve``
+    (≈ A⁻¹; None: none); x0 the first guess (None: 0).
     Arnoldi by classical Gram–Schmidt, twice. Returns (x, iterations, relative residual,
     converged). Deterministic: the same inputs give the same bits."""
     b = np.asarray(b, dtype=np.float64)
@@ -180,7 +181,7 @@ def fgmres(matvec, b, psolve=None, tol=1e-6, maxiter=50, x0=None):
         return np.zeros(n), 0, 0.0, True
     r = b - matvec(x) if x0 is not None else b.copy()
     beta = float(np.linalg.norm(r))
-    target = tol * bnorm
+    target = max(tol * bnorm, rtol0 * beta)
     if beta <= target:
         return x, 0, beta / bnorm, True
     m = max(1, int(maxiter))
@@ -434,6 +435,13 @@ class GridMobility:
             self._dt = dt
         return self._k
 
+    def kernel_tiled(self, dt):
+        """The kernels of :meth:`kernel` tiled 2 × 2 and flattened ((2 ny) · (2 nx) values each)."""
+        if getattr(self, "_tiled_dt", None) != dt:
+            self._tiled = {key: np.tile(v, (2, 2)).ravel() for key, v in self.kernel(dt).items()}
+            self._tiled_dt = dt
+        return self._tiled
+
     def build(self, Xd, D, dt, kcode, rho):
         """The preconditioner's solve z ≈ (I + 𝕄 D)⁻¹ r for node positions Xd (where the delta
         function sees the nodes) and the sparse D."""
@@ -451,18 +459,20 @@ class GridMobility:
         nt = touched.size
         Jt = sp.csr_matrix((vals, (rows, col_t)), shape=(2 * N, nt))
         St = (Jt.T * (1.0 / (h * h))).tocsr()
-        k = self.kernel(dt)
+        k = self.kernel_tiled(dt)
         comp = touched // G
         p = touched % G
         jy, ix = p // nx, p % nx
         Ht = np.empty((nt, nt))
+        # H_t[(c, j, i), (c2, j2, i2)] = kernel_{c c2}[(j − j2) mod ny, (i − i2) mod nx], read from
+        # the kernel tiled 2 × 2 (no modulo): flat index (j − j2 + ny)·2nx + (i − i2 + nx)
         for c in range(2):
             m1 = np.flatnonzero(comp == c)
+            a1 = jy[m1] * (2 * nx) + ix[m1] + (ny * 2 * nx + nx)
             for c2 in range(2):
                 m2 = np.flatnonzero(comp == c2)
-                dy = (jy[m1][:, None] - jy[m2][None, :]) % ny
-                dx = (ix[m1][:, None] - ix[m2][None, :]) % nx
-                Ht[np.ix_(m1, m2)] = k[(c, c2)][dy, dx]
+                a2 = jy[m2] * (2 * nx) + ix[m2]
+                Ht[np.ix_(m1, m2)] = np.take(k[(c, c2)], a1[:, None] - a2[None, :])
         Ht *= 0.5 / rho
         if not isinstance(D, FactoredSum):
             D = FactoredSum(D)
@@ -470,9 +480,11 @@ class GridMobility:
         B = SDJ.toarray() @ Ht
         B[np.diag_indices(nt)] += 1.0
         lu = sla.lu_factor(B, check_finite=False, overwrite_a=True)
+        # H̃_t B⁻¹ formed once (from Bᵀ Z = H̃_tᵀ), so that each application is one dense product
+        HB = np.ascontiguousarray(sla.lu_solve(lu, Ht.T, trans=1, check_finite=False).T)
 
         def solve(rr):
-            return rr - Jt @ (Ht @ sla.lu_solve(lu, St @ (D @ rr), check_finite=False))
+            return rr - Jt @ (HB @ (St @ (D @ rr)))
 
         self.n_touched = nt
         return solve
@@ -703,7 +715,8 @@ class ImplicitCoupling:
                         dF0, D = upd   # the forces linearised again about the solved step (semi-smooth Newton)
                         F0 = F0 + dF0
                         b = b + self._mobility(np.ascontiguousarray(dF0), dt).ravel()
-                        W, k2, res, ok = fgmres(matvec, b, psolve, self.tol, self.maxiter, x0=W)
+                        # the correction to 1e-2 of its own size (or to tol, if that is looser)
+                        W, k2, res, ok = fgmres(matvec, b, psolve, self.tol, self.maxiter, x0=W, rtol0=1e-2)
                         k += k2
                         n_ref += 1
                     self.refinements += n_ref
