@@ -15,6 +15,11 @@ his midpoint fluid predictor)::
 
 J: interpolation, S: spreading (:mod:`lampreyib.ib`, 4-point Peskin kernel by default).
 
+``scheme="implicit"`` replaces F^{n+½} by the force at the step's own midpoint
+(X^n + X^{n+1})/2 and mean node velocity, linearised about the predictor and solved together
+with the fluid's response (:mod:`lampreyib.implicit`); the fluid step and the node update are
+the same as here, with that force.
+
 Stability for stiff links
 -------------------------
 The structure is massless and its forces explicit, so Δt is limited by the stiffest links
@@ -272,7 +277,7 @@ class IBIntegrator:
         (:class:`lampreyib.implicit.ImplicitCoupling`); None: the structure's own
         (:class:`lampreyib.implicit.StructureLinearization`; a ``force_fn`` then needs one).
     implicit_options : (implicit) keyword arguments of :class:`lampreyib.implicit.ImplicitCoupling`
-        (tol, maxiter, precond, precond_every, radius_h).
+        (tol, maxiter, precond, precond_every, precond_iters, max_refine).
     """
 
     def __init__(self, fluid, structure=None, X=None, kind="peskin4", force_fn=None, body_force=None,
