@@ -23,6 +23,7 @@ good checkpoint kept and no temporary file left.
 """
 from __future__ import annotations
 
+import glob
 import json
 import os
 import shutil
@@ -182,25 +183,30 @@ def _check_writable(out):
 
 
 def discard_run_files(out_dir, finished=False):
-    """Remove what a run writes in ``out_dir`` (its partial output: checkpoint, chunks,
-    failed.json, started.json, left-over temporary files; config.json last, so that a restart
-    killed half-way leaves a directory that --restart takes again), and with ``finished`` the
-    finished run too (run.h5, final_state.npz). Other files are left alone."""
+    """Remove what a run writes in ``out_dir`` (its partial output: checkpoint, failed.json,
+    started.json, chunks, left-over temporary files), and with ``finished`` the finished run too
+    (run.h5, final_state.npz). The checkpoint goes first and config.json last, so that a restart
+    killed half-way leaves a directory that cannot be taken for a resumable one and that
+    --restart takes again. Other files are left alone."""
     out = Path(out_dir)
+
+    def rm(paths):
+        for p in paths:
+            try:
+                os.unlink(p)
+            except FileNotFoundError:
+                pass
+
     names = [store.CHECKPOINT_FILE, FAILED_FILE, STARTED_FILE]
     if finished:
         names = [store.RUN_FILE, FINAL_STATE_FILE] + names
-    for f in store.chunk_files(out) + store.stale_tmp_files(out / store.CHUNK_DIR) + store.stale_tmp_files(out):
-        os.unlink(f)
+    rm(out / n for n in names)
+    rm(store.chunk_files(out) + store.stale_tmp_files(out / store.CHUNK_DIR) + store.stale_tmp_files(out))
     try:
         (out / store.CHUNK_DIR).rmdir()
     except OSError:   # absent, or holding files of someone else's
         pass
-    for n in names + [store.CONFIG_FILE]:
-        try:
-            os.unlink(out / n)
-        except FileNotFoundError:
-            pass
+    rm([out / store.CONFIG_FILE])
 
 
 def _diff(a, b, prefix=""):
@@ -326,7 +332,8 @@ class Runner:
         m = self.model
         cfg_path = self.out / store.CONFIG_FILE
         # what an earlier process killed inside a write left (a write in progress is this process's)
-        for f in store.stale_tmp_files(self.out) + store.stale_tmp_files(self.out / store.CHUNK_DIR):
+        for f in store.stale_tmp_files(self.out) + store.stale_tmp_files(self.out / store.CHUNK_DIR) + \
+                [p for p in glob.glob(str(self.out / ".write-test-*")) if not p.endswith(f"-{os.getpid()}")]:
             os.unlink(f)
         if self.resume:
             # prepare_dir is checked again: the directory may have changed since the Runner was made
@@ -335,7 +342,13 @@ class Runner:
             state, rs = load_checkpoint(ck)
             if str(rs["config_hash"]) != store.config_hash(self.config):
                 raise LampreyError(f"checkpoint in {self.out} belongs to a different configuration; {RESTART_ADVICE}")
-            m.load_state(state)
+            try:
+                m.load_state(state)
+            except (KeyError, ValueError, TypeError, IndexError) as exc:   # LampreyError is a ValueError too
+                if isinstance(exc, LampreyError):
+                    raise
+                raise LampreyError(f"checkpoint {ck} does not fit this model ({type(exc).__name__}: {exc}; written "
+                                   f"by another version of lampreyib?); {RESTART_ADVICE}") from None
             self.next_chunk = int(rs["next_chunk"])
             self.wall_before = float(rs["wall_s"])
             self._ck_t = m.t

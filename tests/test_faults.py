@@ -325,6 +325,17 @@ def test_records_without_a_checksum_still_read(tmp_path):
     assert np.array_equal(g["g"]["x"], np.arange(3.0)) and "checksum" not in attrs
 
 
+def test_checkpoint_of_another_model_version_is_one_line(tmp_path):
+    """A checkpoint whose state lacks an entry the model needs (written by another version)."""
+    out = tmp_path / "v"
+    runner(out, stop_after_steps=10).run()
+    model, rs = sim.load_checkpoint(out / store.CHECKPOINT_FILE)
+    model.pop(sorted(model)[0])
+    sim.save_checkpoint(out / store.CHECKPOINT_FILE, model, rs)
+    with pytest.raises(LampreyError, match="does not fit this model.*--restart"):
+        runner(out, resume=True).run()
+
+
 def test_checkpoint_damage_message_names_restart(tmp_path):
     out = tmp_path / "k"
     runner(out, stop_after_steps=10).run()
@@ -528,10 +539,11 @@ def test_a_run_being_written_is_refused(tmp_path):
 def test_temporary_files_of_a_killed_writer_are_removed_on_resume(tmp_path, reference):
     out = tmp_path / "t"
     runner(out, stop_after_steps=45).run()
-    for p in (out / ".checkpoint.npz.tmp99999", out / store.CHUNK_DIR / ".00009.h5.tmp99999"):
+    for p in (out / ".checkpoint.npz.tmp99999", out / store.CHUNK_DIR / ".00009.h5.tmp99999",
+              out / ".write-test-99999"):
         p.write_bytes(b"half")
     runner(out, resume=True).run()
-    assert no_tmp_files(out)
+    assert no_tmp_files(out) and not (out / ".write-test-99999").exists()
     same_record(reference, out)
 
 
@@ -790,7 +802,7 @@ def test_local_sweep_survives_a_worker_killed_mid_case(tmp_path, monkeypatch):
 
 
 # -- 11. the soak: 20 SIGKILLs at random moments ------------------------------------------------------
-SOAK_CFG = dict(CFG, t_end=1.0, checkpoint_every=20)
+SOAK_CFG = dict(CFG, t_end=1.0, checkpoint_every=10)   # 500 steps, 50 checkpoints
 
 
 def _session(out, mode):
@@ -808,41 +820,89 @@ def _session(out, mode):
     return pid
 
 
+def _checkpoint_id(out):
+    try:
+        st = os.stat(out / store.CHECKPOINT_FILE)
+    except FileNotFoundError:
+        return None
+    return st.st_ino, st.st_mtime_ns
+
+
 def test_soak_twenty_sigkills_then_identical_record(tmp_path):
-    """20 SIGKILLs at random moments of one run (in the set-up, inside a checkpoint's writes,
-    before the first checkpoint too), each followed by what the directory calls for (--resume, or
-    --restart where the kill came before the first checkpoint): the run ends in a record identical,
-    frame for frame and bit for bit, to the uninterrupted run's."""
+    """20 SIGKILLs at random moments of one run, each followed by what the directory calls for
+    (--resume, or --restart where the kill came before the first checkpoint): one kill in five at
+    a random moment of a session's start-up (before or inside its first writes), the others at a
+    random moment after the session has written a checkpoint of its own (so that the run goes on;
+    inside later writes too). The run ends in a record identical, frame for frame and bit for bit,
+    to the uninterrupted run's."""
     rng = random.Random(31)
     out = tmp_path / "soak"
-    kills, modes = 0, []
-    t_run = time.perf_counter()
     ref = tmp_path / "ref"
-    sim.Runner(Membrane(SOAK_CFG), SOAK_CFG, ref, SOAK_CFG["t_end"], SOAK_CFG["checkpoint_every"],
-               progress=False).run()
-    t_run = time.perf_counter() - t_run
+    t0 = time.perf_counter()
+    pid = _session(ref, "new")
+    while _checkpoint_id(ref) is None:
+        time.sleep(0.001)
+    startup = time.perf_counter() - t0
+    assert os.waitpid(pid, 0)[1] == 0
+    stepping = time.perf_counter() - t0 - startup
+    kills, modes = 0, []
     while kills < 20:
         st = sim.dir_state(out)
         assert st in ("new", "stuck", "interrupted"), st
         mode = {"new": "new", "stuck": "restart", "interrupted": "resume"}[st]
+        before = _checkpoint_id(out)
         pid = _session(out, mode)
-        time.sleep(rng.uniform(0.0, 1.5 * t_run / 20))
+        if rng.random() < 0.2:
+            time.sleep(rng.uniform(0.0, startup))
+        else:
+            deadline = time.perf_counter() + 60
+            while _checkpoint_id(out) in (before, None) and time.perf_counter() < deadline:
+                time.sleep(0.0005)
+            time.sleep(rng.uniform(0.0, stepping / 50))   # about 10 steps more
         os.kill(pid, signal.SIGKILL)
         _, status = os.waitpid(pid, 0)
-        if os.WIFEXITED(status):   # it ended before the kill: the run finished (or failed)
-            assert os.WEXITSTATUS(status) == 0
-            break
+        assert not os.WIFEXITED(status), f"session {kills} ended before its kill (status {status})"
         kills += 1
         modes.append(mode)
-        # whatever the kill left is readable
-        for f in store.chunk_files(out):
+        for f in store.chunk_files(out):            # whatever the kill left is readable
             store.read_h5(f)
         if (out / store.CHECKPOINT_FILE).exists():
             sim.load_checkpoint(out / store.CHECKPOINT_FILE)
-    assert kills == 20, f"the run finished after {kills} kills"
     st = sim.dir_state(out)
+    assert st != "done"
     sim.Runner(Membrane(SOAK_CFG), SOAK_CFG, out, SOAK_CFG["t_end"], SOAK_CFG["checkpoint_every"], progress=False,
                resume=st == "interrupted", restart=st == "stuck").run()
     assert no_tmp_files(out)
     same_record(ref, out)
-    assert "resume" in modes
+    assert modes.count("resume") >= 10, modes
+    print(f"soak: {kills} SIGKILLs; sessions started as " +
+          ", ".join(f"{m} {modes.count(m)}" for m in ("new", "restart", "resume")) + "; record identical")
+
+
+@pytest.mark.slow
+def test_dask_sweep_survives_a_worker_killed_mid_case(tmp_path):
+    """On a Dask cluster a worker process killed mid-case (here by the case itself, once) is
+    replaced by its nanny and the scheduler runs the case again, which resumes from its
+    checkpoint and ends where an uninterrupted run ends."""
+    distributed = pytest.importorskip("distributed")
+    import cloudpickle
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])   # the workers need not import this file
+    try:
+        cfg = quick("000S", t_end=0.05)
+        out = tmp_path / "dk"
+        with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None,
+                                      silence_logs=50) as c:
+            orig = sw.run_case
+            sw.run_case = _run_case_killed_once
+            try:
+                res = sw.sweep(["000S"], "quick", out, scheduler=c.scheduler_address, config=cfg.to_dict(),
+                               progress=False, log=io.StringIO())
+            finally:
+                sw.run_case = orig
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert (out / "killed-000S").exists()
+    assert res[0]["status"] == "resumed and finished", res
+    sim.Runner(Swimmer(cfg), cfg.to_dict(), tmp_path / "ref", cfg.t_end, 40, progress=False).run()
+    same_record(tmp_path / "ref", out / "000S")
