@@ -58,11 +58,16 @@ MAX_SEED = 2 ** 63
 
 
 def check_options(args):
-    """Checks of options that several commands share, before any work: a ``--seed`` in
+    """Checks of options that several commands share, before any work: no empty path or
+    address (an empty --out would otherwise mean the default folder), a ``--seed`` in
     [0, MAX_SEED), every ``--omega`` (the relative cost of negative work) in [0, 1], and a
     figure's ``--out`` with a suffix that matplotlib can write."""
     import math
 
+    for name in ("out", "config", "scheduler", "data", "runs", "dir"):   # paths and addresses
+        if getattr(args, name, None) == "":
+            raise LampreyError(f"{name if name in ('runs', 'dir') else '--' + name} is empty: give a "
+                               f"{'scheduler address' if name == 'scheduler' else 'path'}, or leave the option out")
     om = getattr(args, "omega", None)
     for w in (om if isinstance(om, list) else [] if om is None else [om]):
         if not (isinstance(w, float) and math.isfinite(w) and 0.0 <= w <= 1.0):

@@ -207,10 +207,18 @@ class SwimmerConfig:
         self.code = c.name
         if self.profile not in ("quick", "paper"):   # the profiles of profile()
             raise LampreyError(f"configuration profile = {self.profile!r}; expected 'quick' or 'paper'")
+        for sec in ("body", "muscle"):
+            if not isinstance(getattr(self, sec), dict):
+                raise LampreyError(f"configuration section {sec!r} = {getattr(self, sec)!r}; expected an object "
+                                   f"({{name: value}} overrides, or {{}})")
+        for name in ("kernel", "fft"):
+            if not isinstance(getattr(self.fluid, name), str):
+                raise LampreyError(f"configuration fluid.{name} = {getattr(self.fluid, name)!r}; expected a name")
         def num(section, name, v, lo=0.0, strict=True):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or \
                     (v <= lo if strict else v < lo):
-                raise LampreyError(f"configuration {section}.{name} = {v!r}; expected a finite number "
+                where = f"{section}.{name}" if section else name
+                raise LampreyError(f"configuration {where} = {v!r}; expected a finite number "
                                    f"{'>' if strict else '>='} {lo:g}")
         num("", "t_end", self.t_end)
         for sec in ("activation", "fluid", "numerics", "output"):
@@ -249,6 +257,10 @@ class SwimmerConfig:
         k = self.fluid.kappa
         if isinstance(k, bool) or not isinstance(k, (int, float)) or not (-1.0 <= k <= 1.0):
             raise LampreyError(f"configuration fluid.kappa = {k!r}; expected a number in [-1, 1] (1/3: the default)")
+        hx = self.fluid.head_x_L
+        if not hx < self.fluid.Lx_L:   # (≥ 0 and finite: checked above)
+            raise LampreyError(f"configuration fluid.head_x_L = {hx!r}; expected a position in the domain, "
+                               f"0 ≤ head_x_L < Lx_L = {self.fluid.Lx_L:g}")
         if int(self.fluid.nx) != self.fluid.nx or self.fluid.nx < 16:
             raise LampreyError(f"configuration fluid.nx = {self.fluid.nx}; expected an integer ≥ 16")
         from .muscle import TABLE1

@@ -71,8 +71,10 @@ def memory_estimate(cfg):
         raise LampreyError(f"bad body configuration: {exc}") from None
     fc, o = cfg.fluid, cfg.output
     h = fc.Lx_L * body.length / fc.nx
-    nx, ny = int(fc.nx), fft_rows(fc.Ly_L * body.length / h)
-    cells = nx * ny
+    rows = fc.Ly_L * body.length / h
+    # the swimmer's FFT-friendly row count, or (for grids far beyond any machine) the rows as they are
+    nx, ny = int(fc.nx), (fft_rows(rows) if fc.nx * rows < 1e13 else int(math.ceil(rows)))
+    cells = float(nx) * float(ny)
     n = body.structure.n_nodes
     n_mus = n // 2   # the muscle segments: at most one per lateral link, about half the nodes
 
@@ -82,7 +84,8 @@ def memory_estimate(cfg):
     output = (frames(o.vorticity_hz) * 4 * cells + frames(o.nodes_hz) * 32 * n
               + frames(o.muscle_hz) * 37 * n_mus + frames(o.energy_hz) * 16 * (n_mus + 8))
     need = BASE_BYTES + BYTES_PER_CELL * cells + 24 * n_mus ** 2 + 3 * output
-    return need, f"grid {nx} × {ny}, {n} nodes, {cfg.t_end:g} s of output"
+    grid = f"{nx} × {ny}" if cells < 1e13 else f"{float(nx):.3g} × {float(ny):.3g}"
+    return need, f"grid {grid}, {n} nodes, {cfg.t_end:g} s of output"
 
 
 def available_memory():

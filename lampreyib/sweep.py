@@ -7,12 +7,12 @@ again, and a new one starts. A case that blew up (failed.json) is reported with 
 cause and not run again, and one whose stored run cannot be resumed (another configuration, a
 damaged file) fails with the reason; ``--restart-failed`` starts both again. A case whose
 worker process dies (killed, out of memory) is run again, resuming from its checkpoint, up to
-``retries`` times; on a Dask cluster the scheduler does the same. Cases run on local worker processes by default, or on a Dask distributed
-cluster given ``--scheduler ADDRESS`` (for SLURM or PBS, start the cluster with dask-jobqueue
-and pass its scheduler address). Progress is shown per case (a line each time a case starts,
-checkpoints, at most about once a minute, or ends, with its simulated time, steps/s and the
-time left) and overall (a bar over the cases). The case lines come from the worker processes'
-stderr (on a Dask cluster, the workers' logs).
+``retries`` times; on a Dask cluster the scheduler does the same. Cases run on local worker
+processes by default, or on a Dask distributed cluster given ``--scheduler ADDRESS`` (for SLURM
+or PBS, start the cluster with dask-jobqueue and pass its scheduler address). Progress is shown
+per case (a line each time a case starts, checkpoints, at most about once a minute, or ends,
+with its simulated time, steps/s and the time left) and overall (a bar over the cases). The
+case lines come from the worker processes' stderr (on a Dask cluster, the workers' logs).
 """
 from __future__ import annotations
 

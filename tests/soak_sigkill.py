@@ -8,9 +8,10 @@ uninterrupted, then again under ``--kills`` SIGKILLs: each session is started as
 directory calls for (a plain run, ``--resume``, or ``--restart`` where a kill came before the
 first checkpoint) and killed at a random moment: one kill in five anywhere in its start-up
 (interpreter, FFT plans, the first checkpoint), the others up to a twenty-fifth of the run's
-stepping after it, so the kills land in the start-up, inside checkpoint writes and between them. After the last kill the run is resumed
-to its end. The record (run.h5: every group, every dataset) and the final state must equal the
-uninterrupted run's bit for bit. Prints one JSON line; exit status 0 when they do.
+stepping after it, so the kills land in the start-up, inside checkpoint writes and between
+them. After the last kill the run is resumed to its end. The record (run.h5: every group, every
+dataset) and the final state must equal the uninterrupted run's bit for bit. Prints one JSON
+line; exit status 0 when they do.
 (tests/test_faults.py runs the same soak in-process on a small membrane, in CI.)
 """
 import argparse
