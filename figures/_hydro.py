@@ -1,5 +1,6 @@
 """The towed-body and prescribed-wave records of figures/data/hydro (dev/swimming/hydro_batch.sh),
-read for the book's Body chapter. ``python figures/_hydro.py`` prints their tables."""
+read for the book's Body chapter. The records without a width_profile in their configuration were
+made on the wide body (lampreyib.body.KK2006), before the thin one. ``python figures/_hydro.py`` prints their tables."""
 import glob
 import json
 import os
@@ -74,9 +75,11 @@ def changes(rec):
     other than peskin4) and 'envelope' (a stored run's measured amplitude envelope, freewave.py's
     ENVELOPE, in place of the linear one) and 'shape' (a stored run's recorded midline shape,
     freewave.py's SHAPE) and 'width' (the sides at a fraction of their distance from the spine,
-    freewave.py's WIDTH), empty for a default run."""
+    freewave.py's WIDTH) and 'thin' (the thin body, freewave.py's BODY; a record without a
+    width_profile was made on the wide body), empty for a default run (on the wide body)."""
     c = rec["config"]
-    return tuple(k for k, off in (("mu", abs(c["mu"] - 0.01) > 1e-12),
+    return tuple(k for k, off in (("thin", c.get("width_profile", "wide") == "thin"),
+                                  ("mu", abs(c["mu"] - 0.01) > 1e-12),
                                   ("kappa", abs(c.get("kappa", 1 / 3) - 1 / 3) > 1e-9),
                                   ("kernel", c.get("kernel", "peskin4") != "peskin4"),
                                   ("envelope", "envelope_from" in c),
@@ -86,7 +89,7 @@ def changes(rec):
 
 def label(rec):
     c = rec["config"]
-    words = {"mu": lambda: f"μ = {c['mu']:g} P", "kappa": lambda: f"κ = {c.get('kappa', 1 / 3):g} (centred)",
+    words = {"thin": lambda: "the thin body", "mu": lambda: f"μ = {c['mu']:g} P", "kappa": lambda: f"κ = {c.get('kappa', 1 / 3):g} (centred)",
              "kernel": lambda: f"{c.get('kernel')} delta",
              "envelope": lambda: f"{envelope_name(c)}'s envelope" + (f" × {c['envelope_scale']:g}"
                                                                      if c.get("envelope_scale", 1) != 1 else ""),

@@ -1,11 +1,12 @@
-"""lampreyib.knobs: the runs with each numerical regularisation off, and what is read from them.
+"""lampreyib.knobs and lampreyib.records: the runs with each numerical regularisation off, and the
+compact records read from stored runs.
 
 Tolerances: configuration entries compared exactly; a stored run's simulated time to 1e-9 s."""
 import math
 
 import pytest
 
-from lampreyib import knobs
+from lampreyib import knobs, records
 from lampreyib.config import profile
 
 
@@ -45,7 +46,7 @@ def test_summary_of_a_finished_and_of_a_blown_up_run(tmp_path):
     cfg.output.checkpoint_s = 0.1
     run_case("VLWσ", config=cfg.to_dict(), out_root=str(tmp_path / "ok"))
     (d,) = [p for p in (tmp_path / "ok").iterdir() if p.is_dir()]
-    s = knobs.summary(d, width=0.1)
+    s = records.summary(d, width=0.1)
     assert s["finished"] and s["failure"] is None and s["stable"]
     assert s["t_reached"] == pytest.approx(0.2, abs=1e-9)
     assert len(s["speed_Ls"]) == len(s["power_erg_s"]) == 2
@@ -54,5 +55,5 @@ def test_summary_of_a_finished_and_of_a_blown_up_run(tmp_path):
     cfg.numerics.max_strain = 1e-6
     run_case("VLWσ", config=cfg.to_dict(), out_root=str(tmp_path / "bad"))
     (d,) = [p for p in (tmp_path / "bad").iterdir() if p.is_dir()]
-    s = knobs.summary(d, width=0.1)
+    s = records.summary(d, width=0.1)
     assert s["failure"] is not None and not s["stable"] and not s["finished"]

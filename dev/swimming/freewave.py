@@ -24,7 +24,7 @@ from scipy.fft import next_fast_len
 from lampreyib.fluid import Grid, FluidSolver
 from lampreyib.ibsolver import IBIntegrator, stiffness_dt_limit
 from lampreyib.structure import Structure
-from lampreyib.body import build_body, filament_filter, LENGTH as L
+from lampreyib.body import BodyConfig, build_body, filament_filter, LENGTH as L
 
 a = sys.argv
 nx = int(a[1]); T = float(a[2]); Kt = float(a[3]) if len(a) > 3 else 1e5
@@ -36,7 +36,10 @@ kernel = a[10] if len(a) > 10 else "peskin4"        # the regularized delta
 h = 7.5 * L / nx
 ny = next_fast_len(int(round(3 * L / h)), real=True)
 g = Grid(nx, ny, h)
-b = build_body()
+# BODY=thin|wide: the body's width profile (lampreyib.body.BodyConfig.width_profile; default thin, the
+# authors' body; the records made before it have no width_profile and are the wide body's)
+BODY = os.environ.get("BODY", "thin")
+b = build_body(BodyConfig(width_profile=BODY))
 X0 = b.X0.copy()
 nm = 641
 # arclength and signed offset of each node in the straight body (head at x = min, faces -x)
@@ -84,7 +87,7 @@ if SHAPE_NODES:
     with np.load(SHAPE_NODES) as _nd:
         nodes_t, nodes_X = np.asarray(_nd["t"], float), np.asarray(_nd["X"], float)
         if not np.allclose(_nd["X0"] - _nd["X0"].mean(0), X0 - X0.mean(0), rtol=0, atol=1e-9):
-            sys.exit(f"{SHAPE_NODES}: its body is not build_body()'s (other nodes, or another order)")
+            sys.exit(f"{SHAPE_NODES}: its body is not this body's (other nodes, or another order)")
     from lampreyib.kinematics import amplitude_envelope
     # half the tail's peak-to-peak excursion over 6-10 s about the mean node (the record's amp_L)
     amp = 0.5 * float(amplitude_envelope(nodes_t, nodes_X[:, :nm], 6.0, 10.0, com=nodes_X.mean(1))[1][-1]) / L
@@ -211,14 +214,14 @@ hydro_json.write({"kind": "prescribed wave", "nx": nx, "ny": ny, "h_cm": h, "Lx_
                   **({"kernel": kernel} if kernel != "peskin4" else {}),
                   **({"dt_fraction": DTFRAC} if DTFRAC != 0.5 else {}),
                   **({"filament_smooth_h": FSMOOTH} if FSMOOTH > 0 else {}),
-                  **({"width_scale": WIDTH} if WIDTH != 1 else {}),
+                  **({"width_scale": WIDTH} if WIDTH != 1 else {}), "width_profile": BODY,
                   **({"envelope_from": ENVELOPE, "envelope_scale": ENVSCALE, "envelope_s": env_s.tolist(),
                       "envelope_half_L": env_half.tolist()} if ENVELOPE else {}),
                   **({"shape_from": SHAPE, "shape_frames": int(shape_t.size),
                       "shape_fps": float((shape_t.size - 1) / (shape_t[-1] - shape_t[0]))} if SHAPE else {}),
                   **({"shape_nodes_from": SHAPE_NODES, "shape_frames": int(nodes_t.size),
                       "shape_fps": float((nodes_t.size - 1) / (nodes_t[-1] - nodes_t[0]))} if SHAPE_NODES else {}),
-                  "body": "build_body() defaults; midline y = A(s) sin(2 pi (s/lambda - t)), A = amp L (H0 + (1 - H0) s/L)"},
+                  "body": "build_body(BodyConfig(width_profile)); midline y = A(s) sin(2 pi (s/lambda - t)), A = amp L (H0 + (1 - H0) s/L)"},
                  {"t0": bins, "width_s": 0.5, "U_Ls": speeds,
                   "tracking_rms_cm": float(np.mean(err[len(err) // 2:])),
                   # the mean node position, every ~0.02 s (cm)

@@ -1,0 +1,77 @@
+"""Compact records of stored runs, for the book: what a page needs of a run, read once when the
+data are made and committed as JSON with the run's provenance, so that the book reads a few kB
+instead of analysing every run (``python -m lampreyib.records OUT.json [--t0 T] RUN_DIR …``).
+
+:func:`summary` reads one stored run (finished, blown up or still running): the simulated time
+reached, its failure, the speed and the muscles' power over each half second, whether it is
+stable, and ``lampreyib analyze``'s numbers over [t0, the last whole second reached]. A run is
+counted unstable when it stopped with a blow-up, or when the muscles absorb power on average
+over any half second (a free swimmer's muscles cannot: the energy would come from the
+numerics; the Body chapter, "The time step and the grid over the first seconds").
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from .errors import LampreyError
+
+#: analyze's numbers kept in a record
+ANALYSIS_KEYS = ("U_Ls", "A_L", "St", "Re", "wavelength_L", "wave_speed_Ls", "phase_lag", "CoT", "CP", "P_erg_s",
+                 "W_pos", "W_neg")
+
+
+def summary(run_dir, t0=1.0, width=0.5):
+    """The numbers of one stored run: the simulated time reached, its failure (or None), the
+    mean speed (L/s) and muscle power (erg/s per cm) over each ``width`` seconds from 0, whether
+    it is stable (no failure and no window of negative mean muscle power), and, over [t0, the
+    last whole second reached] when that spans a second, ``analyze``'s kinematics and the
+    muscles' positive and negative work per second."""
+    from .analysis import analyze
+    from .body import BodyConfig
+    from .reproduction import interval_speeds, window_means
+    from .store import Run
+
+    run = Run(run_dir)
+    # a run still going has no metadata yet: its length is its configuration's
+    L = float(run.metadata["length"]) if run.metadata else BodyConfig(**run.config.get("body", {})).length
+    t_reached = float(np.asarray(run["energy"]["t"])[-1])
+    starts, power = window_means(run, width)
+    s_starts, speeds = interval_speeds(run, width)
+    fail = run.failure
+    rec = {"dir": str(run_dir), "code": run.config["code"], "numerics": run.config["numerics"],
+           "t_reached": t_reached, "finished": bool(run.finished), "failure": fail,
+           "window_s": width, "power_erg_s": power.tolist(), "speed_Ls": (speeds / L).tolist(),
+           "stable": fail is None and bool(np.all(power >= 0.0)),
+           "provenance": run.provenance if run.finished else None}
+    t1 = float(np.floor(t_reached + 1e-9))
+    if fail is None and run.finished and t1 - t0 >= 1.0 - 1e-9:
+        a = analyze(run_dir, t0=t0, t1=t1)
+        rec["analysis"] = {k: a[k] for k in ANALYSIS_KEYS if k in a}
+        rec["analysis"]["t0"], rec["analysis"]["t1"] = t0, t1
+    return rec
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(prog="python -m lampreyib.records", description=__doc__.split("\n\n")[0])
+    p.add_argument("out", help="the JSON file to write")
+    p.add_argument("runs", nargs="+", help="stored run directories")
+    p.add_argument("--t0", type=float, default=1.0, help="start of the analysis window, s (default 1)")
+    a = p.parse_args(argv)
+    from .store import provenance
+
+    try:
+        recs = [summary(d, t0=a.t0) for d in a.runs]
+    except LampreyError as exc:
+        raise SystemExit(f"lampreyib.records: {exc}") from None
+    doc = {"runs": recs, "provenance": provenance({"runs": a.runs, "t0": a.t0}, 0.0)}
+    with open(out, "w") as f:
+        json.dump(doc, f, indent=1, ensure_ascii=False, allow_nan=False)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
