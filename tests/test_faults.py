@@ -887,9 +887,11 @@ def test_soak_twenty_sigkills_then_identical_record(tmp_path):
         if (out / store.CHECKPOINT_FILE).exists():
             sim.load_checkpoint(out / store.CHECKPOINT_FILE)
     st = sim.dir_state(out)
-    assert st != "done"
+    assert st == "interrupted"
+    lines = []
     sim.Runner(Membrane(SOAK_CFG), SOAK_CFG, out, SOAK_CFG["t_end"], SOAK_CFG["checkpoint_every"], progress=False,
-               resume=st == "interrupted", restart=st == "stuck").run()
+               resume=True, report=lines.append).run()
+    assert lines[0].startswith("resumed at t = ") and float(lines[0].split()[4]) > 0, lines[0]   # not from 0
     assert no_tmp_files(out)
     same_record(ref, out)
     assert modes.count("resume") >= 10, modes
