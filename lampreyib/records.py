@@ -68,7 +68,7 @@ def main(argv=None):
     except LampreyError as exc:
         raise SystemExit(f"lampreyib.records: {exc}") from None
     doc = {"runs": recs, "provenance": provenance({"runs": a.runs, "t0": a.t0}, 0.0)}
-    with open(out, "w") as f:
+    with open(a.out, "w") as f:
         json.dump(doc, f, indent=1, ensure_ascii=False, allow_nan=False)
     return 0
 
