@@ -58,13 +58,19 @@ def summary(run_dir, t0=1.0, width=0.5):
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m lampreyib.records", description=__doc__.split("\n\n")[0])
     p.add_argument("out", help="the JSON file to write")
-    p.add_argument("runs", nargs="+", help="stored run directories")
+    p.add_argument("runs", nargs="+", help="stored run directories, each as DIR or NAME=DIR (NAME: the record's "
+                                             "'name', e.g. the variant it is)")
     p.add_argument("--t0", type=float, default=1.0, help="start of the analysis window, s (default 1)")
     a = p.parse_args(argv)
     from .store import provenance
 
     try:
-        recs = [summary(d, t0=a.t0) for d in a.runs]
+        recs = []
+        for arg in a.runs:
+            name, sep, d = arg.partition("=")
+            recs.append(summary(d, t0=a.t0) if sep else summary(arg, t0=a.t0))
+            if sep:
+                recs[-1]["name"] = name
     except LampreyError as exc:
         raise SystemExit(f"lampreyib.records: {exc}") from None
     doc = {"runs": recs, "provenance": provenance({"runs": a.runs, "t0": a.t0}, 0.0)}

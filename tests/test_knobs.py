@@ -54,9 +54,10 @@ def test_summary_of_a_finished_and_of_a_blown_up_run(tmp_path):
     assert all(math.isfinite(x) for x in s["speed_Ls"] + s["power_erg_s"])
     assert "analysis" not in s   # under a second: nothing to analyse
     out = tmp_path / "rec.json"
-    assert records.main([str(out), str(d), "--t0", "0.5"]) == 0
+    assert records.main([str(out), str(d), f"base={d}", "--t0", "0.5"]) == 0
     doc = json.loads(out.read_text())
-    assert [r["dir"] for r in doc["runs"]] == [str(d)] and doc["provenance"]["config_hash"]
+    assert [r["dir"] for r in doc["runs"]] == [str(d)] * 2 and doc["provenance"]["config_hash"]
+    assert "name" not in doc["runs"][0] and doc["runs"][1]["name"] == "base"
     cfg.numerics.max_strain = 1e-6
     run_case("VLWσ", config=cfg.to_dict(), out_root=str(tmp_path / "bad"))
     (d,) = [p for p in (tmp_path / "bad").iterdir() if p.is_dir()]
