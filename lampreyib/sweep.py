@@ -149,6 +149,44 @@ def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, conf
             "sim_time_s": prov["sim_time_s"]}
 
 
+def _local(codes, args, workers, retries, done, out_root, log):
+    """Run the cases on local processes, at most ``workers`` at a time, each in a process of its
+    own (a pool of one worker), so that a worker that dies (killed, out of memory) takes only
+    its own case with it: that case is run again, resuming from its checkpoint, up to
+    ``retries`` times, and then reported as failed; the others go on. ``done`` is given each
+    case's summary as it ends."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    n = workers or max(1, min(len(codes), os.cpu_count() or 1))
+    pending, running, died = list(codes), {}, {}
+    try:
+        while pending or running:
+            while pending and len(running) < n:
+                c = pending.pop(0)
+                ex = ProcessPoolExecutor(max_workers=1)
+                running[ex.submit(run_case, c, **args)] = (c, ex)
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for f in finished:
+                c, ex = running.pop(f)
+                ex.shutdown(wait=True)
+                try:
+                    res = f.result()
+                except BrokenProcessPool:
+                    died[c] = died.get(c, 0) + 1
+                    if died[c] <= retries:
+                        print(f"  {c}: its worker process died (killed, or out of memory?); running the case "
+                              f"again (it resumes from its checkpoint)", file=log, flush=True)
+                        pending.append(c)
+                        continue
+                    res = {"code": c, "status": f"failed: its worker process died (killed, or out of memory?), "
+                           f"{died[c]} times", "dir": str(case_dir(out_root, c)), "wall_s": 0.0}
+                done(res)
+    finally:
+        for _, ex in running.values():
+            ex.shutdown(wait=False, cancel_futures=True)
+
+
 def _check_cases(code, profile_name, t_end, config):
     """The up-front checks of `lampreyib run` (:func:`lampreyib.run_cli.check_resources`: at
     least one step, memory) on the configuration of one case; the cases differ only in their
@@ -252,30 +290,7 @@ def sweep(codes=None, profile_name="quick", out_root="runs/sweep", workers=None,
                 for f in as_completed(futs):
                     done(f.result())
         else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-            from concurrent.futures.process import BrokenProcessPool
-
-            todo, died = list(codes), {}
-            while todo:
-                n = workers or max(1, min(len(todo), os.cpu_count() or 1))
-                again = []
-                with ProcessPoolExecutor(max_workers=n) as ex:
-                    futs = {ex.submit(run_case, c, **args): c for c in todo}
-                    for f in as_completed(futs):
-                        c = futs[f]
-                        try:
-                            done(f.result())
-                        except BrokenProcessPool:   # a worker died: every case still running on the pool
-                            died[c] = died.get(c, 0) + 1
-                            if died[c] > retries:
-                                done({"code": c, "status": f"failed: its worker process died {died[c]} times "
-                                      "(killed, or out of memory?)", "dir": str(case_dir(out_root, c)),
-                                      "wall_s": 0.0})
-                            else:
-                                print(f"  {c}: its worker process died; running it again (it resumes from its "
-                                      f"checkpoint)", file=log, flush=True)
-                                again.append(c)
-                todo = again
+            _local(codes, args, workers, retries, done, out_root, log)
     finally:
         if bar is not None:
             bar.close()

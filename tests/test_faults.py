@@ -461,6 +461,17 @@ def test_full_disk_stops_cleanly_and_resumes(tmp_path, monkeypatch, reference, w
     same_record(reference, out)
 
 
+def test_full_disk_in_compact_is_one_line_and_keeps_the_old_record(swimmer_runs, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "c"
+    (out / "000S").mkdir(parents=True)
+    (out / "000S" / store.RUN_FILE).write_bytes(b"an older compact record")
+    before = files_of(swimmer_runs)
+    full_disk_after(monkeypatch, 0)
+    one_line_error(cli_here(capsys, "compact", swimmer_runs, out), "No space left on device")
+    assert (out / "000S" / store.RUN_FILE).read_bytes() == b"an older compact record" and no_tmp_files(out)
+    assert files_of(swimmer_runs) == before
+
+
 def test_read_only_output_stops_cleanly(tmp_path, monkeypatch, reference):
     out = tmp_path / "ro"
     full_disk_after(monkeypatch, 4, err=errno.EROFS)
@@ -813,7 +824,7 @@ def test_local_sweep_survives_a_worker_killed_mid_case(tmp_path, monkeypatch):
     monkeypatch.setattr(sw, "run_case", _run_case_killed_once)
     log = io.StringIO()
     res = sw.sweep(["000S"], "quick", out, workers=1, config=cfg.to_dict(), progress=False, log=log)
-    assert "worker process died; running it again" in log.getvalue()
+    assert "its worker process died (killed, or out of memory?); running the case again" in log.getvalue()
     assert res[0]["status"] == "resumed and finished", res
     sim.Runner(Swimmer(cfg), cfg.to_dict(), tmp_path / "ref", cfg.t_end, 40, progress=False).run()
     same_record(tmp_path / "ref", out / "000S")
@@ -897,6 +908,26 @@ def test_soak_twenty_sigkills_then_identical_record(tmp_path):
     assert modes.count("resume") >= 10, modes
     print(f"soak: {kills} SIGKILLs; sessions started as " +
           ", ".join(f"{m} {modes.count(m)}" for m in ("new", "restart", "resume")) + "; record identical")
+
+
+def _run_case_killing_its_worker(code, **kw):
+    """run_case for 000S kills its worker at once, every time; the other cases run as they should."""
+    if code == "000S":
+        os.kill(os.getpid(), signal.SIGKILL)
+    return _real_run_case(code, **kw)
+
+
+def test_a_case_that_always_kills_its_worker_fails_alone(tmp_path, monkeypatch):
+    """Each case has a worker process of its own: the one whose worker always dies is tried
+    1 + retries times and reported as failed, and the case beside it finishes untouched."""
+    cfg = quick("000S")
+    monkeypatch.setattr(sw, "run_case", _run_case_killing_its_worker)
+    log = io.StringIO()
+    res = sw.sweep(["000S", "0000"], "quick", tmp_path / "a", workers=2, config=cfg.to_dict(), progress=False,
+                   log=log, retries=1)
+    assert res[0]["status"] == "failed: its worker process died (killed, or out of memory?), 2 times", res
+    assert res[1]["status"] == "finished", res
+    assert log.getvalue().count("000S: its worker process died") == 1 and "1 of 2 cases failed: 000S" in log.getvalue()
 
 
 @pytest.mark.slow
