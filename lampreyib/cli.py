@@ -4,13 +4,14 @@ Each subcommand lives in the module that owns its physics; this file only wires 
 A module that provides a subcommand exposes ``add_arguments(parser)`` and ``main(args) -> int``.
 Errors that come from bad input (:class:`lampreyib.errors.LampreyError`, ``FileNotFoundError``)
 or from the machine (any other ``OSError``: a full disk, a read-only folder; ``MemoryError``)
-are printed as one line on stderr with exit status 2.
+are printed as one line on stderr with exit status 2. A run stopped by SIGTERM (it writes a
+checkpoint first) exits with status 143.
 """
 import argparse
 import importlib
 import sys
 
-from .errors import LampreyError
+from .errors import LampreyError, Terminated
 
 # (command, module, help); a module may define sub-subcommands itself. A module serving several
 # commands names its functions add_arguments_<command> / main_<command>.
@@ -97,6 +98,9 @@ def main(argv=None):
     try:
         check_options(args)
         return int(args._func(args) or 0)
+    except Terminated as exc:   # SIGTERM: the run wrote a checkpoint and stopped
+        print(f"lampreyib: {exc}", file=sys.stderr)
+        return 128 + 15
     except (LampreyError, FileNotFoundError) as exc:
         print(f"lampreyib: error: {exc}", file=sys.stderr)
         return 2

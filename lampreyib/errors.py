@@ -5,6 +5,11 @@ class LampreyError(ValueError):
     """Bad input or an impossible request, with a message that names the problem."""
 
 
+class Terminated(LampreyError):
+    """A run stopped by SIGTERM (a batch system's time limit, `kill`) after writing a
+    checkpoint at the step it had reached; the command line exits with status 143."""
+
+
 def check_number(what, name, v, positive=True, allow_zero=False):
     """``v`` as a float, or LampreyError naming ``what name`` (e.g. "body parameter E").
 

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from . import store
-from .errors import LampreyError
+from .errors import LampreyError, Terminated
 
 FINAL_STATE_FILE = "final_state.npz"
 
@@ -321,11 +321,28 @@ class Runner:
 
     # -- the loop --------------------------------------------------------------------
     def run(self):
+        """Run (or resume, or restart) to t_end; returns the provenance, or None where
+        ``stop_after_steps`` stopped it. SIGTERM, in the main thread, stops the run at the end
+        of the step it is in, with a checkpoint written there (:class:`lampreyib.errors.Terminated`);
+        a second SIGTERM ends the process at once."""
+        import signal
+        import threading
+
         self.out.mkdir(parents=True, exist_ok=True)
         lock = self._lock()
+        self._terminate = False
+        old = None
+        if threading.current_thread() is threading.main_thread():
+            def on_term(signum, frame):
+                self._terminate = True
+                signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+            old = signal.signal(signal.SIGTERM, on_term)
         try:
             return self._run()
         finally:
+            if old is not None:
+                signal.signal(signal.SIGTERM, old)
             lock.close()
 
     def _run(self):
@@ -406,6 +423,11 @@ class Runner:
                             and m.nstep < self.n_total:
                         last_report = now
                         self.report(self._report_line(steps_this_session, now - t0))
+                if self._terminate and m.nstep < self.n_total:
+                    if m.nstep % self.checkpoint_every:
+                        self._checkpoint(time.perf_counter() - t0)
+                    raise Terminated(f"terminated (SIGTERM) at t = {m.t:.4f} s; a checkpoint was written there: "
+                                     "continue the run with --resume")
                 if bar is not None:
                     bar.update(m.dt)
                     if steps_this_session % 50 == 0:

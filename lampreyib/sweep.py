@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from .codes import ALL, parse_code
-from .errors import LampreyError
+from .errors import LampreyError, Terminated
 
 #: seconds to wait for a Dask scheduler to answer (sweep --scheduler-timeout)
 SCHEDULER_TIMEOUT_S = 10.0
@@ -140,6 +140,9 @@ def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, conf
             sw = Swimmer(cfg)
             prov = Runner(sw, cfg.to_dict(), d, cfg.t_end, steps_ck, progress=progress,
                           report=line if report else None, report_every_s=report_every_s, restart=True).run()
+    except Terminated as exc:   # SIGTERM: a checkpoint was written, the case resumes in a later sweep
+        return {"code": code, "status": f"stopped: {exc} (a later sweep resumes it)", "dir": str(d),
+                "wall_s": time.perf_counter() - t0}
     except LampreyError as exc:   # e.g. a blow-up: this case failed, the others go on
         hint = " (--restart-failed starts it again)" if dir_state(d) in ("failed", "interrupted") else ""
         return {"code": code, "status": f"failed: {exc}{hint}", "dir": str(d), "wall_s": time.perf_counter() - t0}
@@ -351,4 +354,4 @@ def main(args):
                 args.t_end, config, progress=not args.no_progress, restart_failed=args.restart_failed,
                 scheduler_timeout=args.scheduler_timeout)
     print(dumps(res, indent=1))
-    return 1 if any(r["status"].startswith("failed") for r in res) else 0
+    return 1 if any(r["status"].startswith(("failed", "stopped")) for r in res) else 0

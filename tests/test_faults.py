@@ -830,6 +830,36 @@ def test_local_sweep_survives_a_worker_killed_mid_case(tmp_path, monkeypatch):
     same_record(tmp_path / "ref", out / "000S")
 
 
+# -- SIGTERM: a checkpoint where the run stands ------------------------------------------------------
+def test_sigterm_writes_a_checkpoint_and_resumes_to_the_same_record(tmp_path):
+    """`lampreyib run` sent SIGTERM (a batch system's time limit) between checkpoints: it writes a
+    checkpoint at the step it reached, says so in one line and exits with 143; --resume ends in
+    the uninterrupted run's record."""
+    cfg = quick("000S", t_end=0.1)
+    path = tmp_path / "c.json"
+    path.write_text(cfg.to_json())
+    out = tmp_path / "t"
+    args = [*PY, "run", "000S", "--config", str(path), "--out", str(out), "--no-progress"]
+    p = subprocess.Popen(args, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while len(store.chunk_files(out)) < 3 and time.time() < deadline and p.poll() is None:
+        time.sleep(0.001)
+    time.sleep(0.005)
+    p.send_signal(signal.SIGTERM)
+    err = p.communicate(timeout=120)[1]
+    assert p.returncode == 143, err
+    lines = err.strip().splitlines()
+    assert lines[-1].startswith("lampreyib: terminated (SIGTERM) at t = ") and "--resume" in lines[-1], err
+    assert "Traceback" not in err and not (out / store.RUN_FILE).exists()
+    _, rs = sim.load_checkpoint(out / store.CHECKPOINT_FILE)
+    t_stop = float(lines[-1].split("t = ")[1].split()[0])
+    assert int(rs["nstep"]) * cfg.numerics.dt == pytest.approx(t_stop, abs=1e-4)   # written where it stopped
+    r = subprocess.run(args + ["--resume"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    sim.Runner(Swimmer(cfg), cfg.to_dict(), tmp_path / "ref", cfg.t_end, 40, progress=False).run()
+    same_record(tmp_path / "ref", out)
+
+
 # -- 11. the soak: 20 SIGKILLs at random moments ------------------------------------------------------
 SOAK_CFG = dict(CFG, t_end=1.0, checkpoint_every=10)   # 500 steps, 50 checkpoints
 
