@@ -120,11 +120,11 @@ def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, conf
         print(f"  {name}: {text}", file=sys.stderr, flush=True)
 
     restart = state in ("stuck", "failed")
+    runner = None
     try:
         check_resources(cfg)
         sw = Swimmer(cfg)
         steps_ck = max(1, int(round(cfg.output.checkpoint_s / sw.dt)))
-        runner = None
         try:
             runner = Runner(sw, cfg.to_dict(), d, cfg.t_end, steps_ck, resume=(state == "interrupted"),
                             progress=progress, report=line if report else None, report_every_s=report_every_s,
@@ -144,7 +144,10 @@ def run_case(code, profile_name="quick", out_root="runs/sweep", t_end=None, conf
         return {"code": code, "status": f"stopped: {exc} (a later sweep resumes it)", "dir": str(d),
                 "wall_s": time.perf_counter() - t0}
     except LampreyError as exc:   # e.g. a blow-up: this case failed, the others go on
-        hint = " (--restart-failed starts it again)" if dir_state(d) in ("failed", "interrupted") else ""
+        now = dir_state(d)
+        refused = runner is None or not runner.prepared   # before any step: the stored run cannot go on
+        hint = " (--restart-failed starts it again)" if now == "failed" or (now == "interrupted" and refused) else \
+            (" (a later sweep resumes it)" if now == "interrupted" else "")
         return {"code": code, "status": f"failed: {exc}{hint}", "dir": str(d), "wall_s": time.perf_counter() - t0}
     how = "restarted and finished" if restart else \
         ("resumed and finished" if state == "interrupted" else "finished")
