@@ -54,13 +54,19 @@ def _unavailable(name, exc):
     return 2
 
 
+#: options of several commands that are counts (integers ≥ 1), numbers that must be finite and
+#: > 0, and numbers that must be finite and ≥ 0 (argparse dests; each command checks its others)
+COUNT_OPTIONS = ("repeat", "steps", "starts", "workers", "cells_per_d")
+POSITIVE_OPTIONS = ("dt_factor", "cfl", "height")
+NON_NEGATIVE_OPTIONS = ("rate_filter",)
 #: the largest seed accepted (numpy takes any integer ≥ 0; 2^63 keeps it an int64 everywhere)
 MAX_SEED = 2 ** 63
 
 
 def check_options(args):
     """Checks of options that several commands share, before any work: no empty path or
-    address (an empty --out would otherwise mean the default folder), a ``--seed`` in
+    address (an empty --out would otherwise mean the default folder), counts ≥ 1 and finite
+    numbers where they must be (COUNT_OPTIONS, POSITIVE_OPTIONS, NON_NEGATIVE_OPTIONS), a ``--seed`` in
     [0, MAX_SEED), every ``--omega`` (the relative cost of negative work) in [0, 1], and a
     figure's ``--out`` with a suffix that matplotlib can write."""
     import math
@@ -69,6 +75,15 @@ def check_options(args):
         if getattr(args, name, None) == "":
             raise LampreyError(f"{name if name in ('runs', 'dir') else '--' + name} is empty: give a "
                                f"{'scheduler address' if name == 'scheduler' else 'path'}, or leave the option out")
+    for name in COUNT_OPTIONS:
+        v = getattr(args, name, None)
+        if isinstance(v, int) and v < 1:
+            raise LampreyError(f"--{name.replace('_', '-')} {v}: expected an integer ≥ 1")
+    for name in POSITIVE_OPTIONS + NON_NEGATIVE_OPTIONS:
+        v = getattr(args, name, None)
+        if isinstance(v, float) and not (math.isfinite(v) and (v > 0 or (v == 0 and name in NON_NEGATIVE_OPTIONS))):
+            raise LampreyError(f"--{name.replace('_', '-')} {v}: expected a finite number "
+                               f"{'≥' if name in NON_NEGATIVE_OPTIONS else '>'} 0")
     om = getattr(args, "omega", None)
     for w in (om if isinstance(om, list) else [] if om is None else [om]):
         if not (isinstance(w, float) and math.isfinite(w) and 0.0 <= w <= 1.0):
