@@ -23,6 +23,7 @@ import math
 import os
 import time
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -40,12 +41,13 @@ FIT_NAMES = ("k1", "k2", "k30", "k40", "km1", "km2", "ms", "ds")
 LOWER = {"ms": 1e-3, "ds": 1e-3}
 STATE_VARS = ("ls", "vs", "Ca", "Caf", "m")
 
-#: Fig. 4 protocol (MODEL.md §1): L(t) = LBAR + AMP·cos(2π(t − φ)) at 1 Hz, stimulus for 0.36 s
+#: Fig. 4 protocol (paper §2.1, Fig. 4): L(t) = LBAR + AMP·cos(2π(t − φ)) at 1 Hz, stimulus for 0.36 s
 LBAR, AMP, FREQ, DUTY = 0.918, 0.0425, 1.0, 0.36
 PHASES = tuple(round(0.1 * i, 1) for i in range(10))
-#: rest length of the measured segment (mm), from the data's README
+#: rest length of the measured segment (mm), from the data's README (lampreyib/data/README.md)
 L0_MM = 2.94
-#: the two candidate values discussed in MODEL.md §1
+#: the two candidate values: Table 1's and those of the authors' own single-segment script
+#: (tytell/muscle, ChristysModel.m for lc0; its fitting scripts for P0); see the book's "The muscle model"
 LC0_TABLE1, LC0_SCRIPT = 0.91, 0.9678
 P0_TABLE1, P0_SCRIPT = 60.86, 67.0
 
@@ -454,17 +456,29 @@ def metabolic_cost(w_pos, w_neg, omega=0.2):
 
 
 # --------------------------------------------------------------------------- measured data
+#: environment variable naming another measured work-loop CSV to read instead of the packaged one
+DATA_ENV = "LAMPREYIB_WILLIAMS_DATA"
+#: the measured work loops shipped with the package (lampreyib/data/, source and citation in its README)
+DATA_FILE = "williams_sines_1hz.csv"
+
+
+def packaged_data_path() -> Path:
+    """The measured work loops shipped with lampreyib: T. L. Williams' recordings from the public
+    repository tytell/muscle (``lampreyib/data/williams_sines_1hz.csv``; see ``lampreyib/data/README.md``)."""
+    return Path(str(resources.files(__package__).joinpath("data").joinpath(DATA_FILE)))
+
+
 def default_data_path() -> Path:
-    """Where the measured work loops are looked for: $LAMPREYIB_WILLIAMS_DATA, else
-    ``../shared/data/williams_sines/sines_1hz.csv`` beside the source tree, else beside the cwd."""
-    env = os.environ.get("LAMPREYIB_WILLIAMS_DATA")
+    """The measured work loops read by default: the file named by $LAMPREYIB_WILLIAMS_DATA if set
+    (FileNotFoundError, one line, if it does not exist), else :func:`packaged_data_path`."""
+    env = os.environ.get(DATA_ENV)
     if env:
-        return Path(env)
-    rel = Path("shared") / "data" / "williams_sines" / "sines_1hz.csv"
-    here = Path(__file__).resolve().parent.parent.parent / rel
-    if here.exists():
-        return here
-    return Path.cwd().parent / rel
+        path = Path(env).expanduser()
+        if not path.is_file():
+            raise FileNotFoundError(f"{DATA_ENV}={env}: no such file (unset it to use the measured "
+                                    "data shipped with lampreyib)")
+        return path
+    return packaged_data_path()
 
 
 @dataclass
@@ -500,11 +514,13 @@ class WorkLoopData:
 
 
 def load_williams(path=None) -> WorkLoopData:
-    """Read the measured work-loop CSV (columns t_s, L_phiX, F_phiX; see the data's README)."""
-    path = Path(path) if path is not None else default_data_path()
+    """Read a measured work-loop CSV (columns t_s, L_phiX, F_phiX; see lampreyib/data/README.md).
+
+    ``path``: the file; default :func:`default_data_path` ($LAMPREYIB_WILLIAMS_DATA if set, else
+    the data shipped with the package)."""
+    path = Path(path).expanduser() if path is not None else default_data_path()
     if not path.exists():
-        raise FileNotFoundError(f"measured work-loop data not found at {path} "
-                                "(set LAMPREYIB_WILLIAMS_DATA or pass --data)")
+        raise FileNotFoundError(f"measured work-loop data not found at {path}")
     try:
         import csv
         with open(path, newline="") as fh:

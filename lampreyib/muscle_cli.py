@@ -1,6 +1,5 @@
 """`lampreyib muscle …`: Fig. 4 against the measured work loops, the fit, the energetics."""
 import json
-import os
 import sys
 
 import numpy as np
@@ -24,8 +23,8 @@ def add_arguments(p):
         common.append(q)
     for q in (f4, fit):
         q.add_argument("--data", default=None,
-                       help="measured work-loop CSV (default: $LAMPREYIB_WILLIAMS_DATA or "
-                            "../shared/data/williams_sines/sines_1hz.csv)")
+                       help="measured work-loop CSV (default: $LAMPREYIB_WILLIAMS_DATA if set, else "
+                            "T. L. Williams' recordings shipped with lampreyib)")
     f4.add_argument("--out", default=None, help="also save the figure to this file (PNG/PDF/SVG)")
     fit.add_argument("--starts", type=int, default=6, help="number of starting points (default 6)")
     fit.add_argument("--seed", type=int, default=0)
@@ -43,10 +42,11 @@ def _params(args):
 
 
 def _data(args, required):
-    """Load the data; an explicitly given path must exist, the default one may be absent."""
-    if args.data is not None or os.environ.get("LAMPREYIB_WILLIAMS_DATA"):
+    """Load the data: --data, else $LAMPREYIB_WILLIAMS_DATA, else the packaged file. A path given
+    by either must exist (a one-line error otherwise); only the packaged file may be absent."""
+    if args.data is not None:
         return m.load_williams(args.data), None
-    path = m.default_data_path()
+    path = m.default_data_path()   # FileNotFoundError if $LAMPREYIB_WILLIAMS_DATA names no file
     if not path.exists():
         if required:
             raise FileNotFoundError(f"measured work-loop data not found at {path} (pass --data)")
@@ -73,9 +73,14 @@ def main(args):
             tab["data"] = None
             tab["note"] = note
         if args.out:
-            sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "figures"))
-            from fig04_workloops import make_figure  # noqa: E402
-            make_figure(code=args.code, params=p, data=data, dt=args.dt).savefig(args.out, dpi=120)
+            import matplotlib
+            if "matplotlib.pyplot" not in sys.modules:
+                matplotlib.use("Agg")   # a file is all the command writes: no window
+            import matplotlib.pyplot as plt
+            from .plots_muscle import make_figure
+            fig = make_figure(code=args.code, params=p, data=data, dt=args.dt)
+            fig.savefig(args.out, dpi=120)
+            plt.close(fig)
         if args.json:
             print(json.dumps(tab, indent=1))
             return 0

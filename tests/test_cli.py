@@ -31,12 +31,12 @@ def test_fig4_json_keys():
     out = json.loads(r.stdout)
     assert out["phases"] == [round(0.1 * i, 1) for i in range(10)]
     assert len(out["model_peak"]) == len(out["model_work"]) == 10
-    if m.default_data_path().exists():
-        for k in ("data_peak", "data_work", "rms"):
-            assert len(out[k]) == 10
-        # the JSON is the library's table, computed the same way
-        tab = m.fig4_table(data=m.load_williams(), dt=1e-4)
-        assert out["rms"] == pytest.approx(tab["rms"], rel=1e-12)
+    # the measured data ship with the package, so the table always compares with them
+    for k in ("data_peak", "data_work", "rms"):
+        assert len(out[k]) == 10
+    # the JSON is the library's table, computed the same way
+    tab = m.fig4_table(data=m.load_williams(), dt=1e-4)
+    assert out["rms"] == pytest.approx(tab["rms"], rel=1e-12)
 
 
 def test_fig4_without_data_renders_model(tmp_path):
@@ -68,6 +68,15 @@ def test_bad_input_one_line_error(args, word):
     assert r.stdout == ""
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and word in lines[0], r.stderr
+
+
+def test_data_override_missing_one_line_error(tmp_path):
+    """$LAMPREYIB_WILLIAMS_DATA naming no file: a one-line error naming the variable, not the
+    packaged data in silence."""
+    r = run("muscle", "fig4", "--dt", "1e-4", env={"LAMPREYIB_WILLIAMS_DATA": str(tmp_path / "nope.csv")})
+    assert r.returncode == 2 and r.stdout == ""
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "LAMPREYIB_WILLIAMS_DATA" in lines[0] and "no such file" in lines[0], r.stderr
 
 
 def test_malformed_data_file(tmp_path):

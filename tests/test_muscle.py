@@ -119,7 +119,7 @@ def test_work_dependent_deactivation_switch():
 
 @pytest.mark.parametrize("spring", ["S", "σ", "0"])
 def test_series_spring_switch(spring):
-    """S: μ = μ0 + μ1 = 24; σ: μ = μ0 + μ1·Caf; 0: μ = μ0 = 1 (MODEL.md §1)."""
+    """S: μ = μ0 + μ1 = 24; σ: μ = μ0 + μ1·Caf; 0: μ = μ0 = 1 (paper §2.1, Eq. 3)."""
     tr = m.work_loop(0.3, "VLW" + spring, dt=1e-4)
     p = m.TABLE1
     if spring == "S":
@@ -169,13 +169,31 @@ def test_work_bookkeeping_and_cost():
 # ------------------------------------------------------------------ measured data
 @pytest.fixture(scope="module")
 def data():
-    path = m.default_data_path()
-    if not path.exists():
-        pytest.skip(f"measured data not at {path}")
-    return m.load_williams(path)
+    """The measured work loops shipped with the package (whatever $LAMPREYIB_WILLIAMS_DATA says)."""
+    return m.load_williams(m.packaged_data_path())
 
 
-# peak force and net work per phase, as tabulated in the data's README
+def test_measured_data_ship_with_the_package(monkeypatch, tmp_path):
+    """The CSV is package data, read through importlib.resources; $LAMPREYIB_WILLIAMS_DATA
+    overrides it, and an override naming no file is a one-line error that names the variable."""
+    from importlib import resources
+    res = resources.files("lampreyib").joinpath("data").joinpath(m.DATA_FILE)
+    assert res.is_file() and res.read_text().startswith("t_s,")
+    assert resources.files("lampreyib").joinpath("data").joinpath("README.md").is_file()
+    monkeypatch.delenv(m.DATA_ENV, raising=False)
+    assert m.default_data_path() == m.packaged_data_path()
+    assert m.load_williams().phases.size == 10
+    other = tmp_path / "other.csv"
+    other.write_text(res.read_text())
+    monkeypatch.setenv(m.DATA_ENV, str(other))
+    assert m.default_data_path() == other and m.load_williams().path == str(other)
+    monkeypatch.setenv(m.DATA_ENV, str(tmp_path / "nope.csv"))
+    with pytest.raises(FileNotFoundError, match=m.DATA_ENV) as exc:
+        m.load_williams()
+    assert "\n" not in str(exc.value)
+
+
+# peak force and net work per phase, as tabulated in the data's README (lampreyib/data/README.md)
 README_PEAK = [44.3, 52.7, 61.7, 72.2, 84.7, 88.5, 83.7, 72.9, 55.8, 44.9]
 README_WORK = [8.9, 11.3, 8.9, 3.9, -1.9, -10.7, -15.3, -12.5, -5.9, 2.9]
 
