@@ -1,4 +1,4 @@
-r"""The imposed activation wave and the muscle forces on the body (paper §2.2, MODEL.md §2).
+r"""The imposed activation wave and the muscle forces on the body (paper §2.2; the book's chapter "Body, fluid and coupling").
 
 Stimulus
     A step wave of period T = 1 s and duty 0.36 on each side, the right side half a period
@@ -12,12 +12,12 @@ Stimulus
     body starts at rest and the first wave leaves the head at t0).
     Default Vact = 0.93 L/s: the paper says that "one-third of each lateral side is active at
     any given time", and a band of active muscle of length duty·T·Vact equals L/3 for
-    Vact = (L/3)/(0.36 s) = 0.926 L/s (MODEL.md §2). (The reported neuromechanical phase lag,
+    Vact = (L/3)/(0.36 s) = 0.926 L/s (paper §2.2). (The reported neuromechanical phase lag,
     0.14 with a body wave of 0.75 L/s, would instead imply ≈ 0.87 L/s: pass vact=0.87 for that.)
     With the passive head, the active length of a side at a given instant is 0.28–0.33 L (a
     band of 0.335 L, clipped by the ends of the active region [0.12 L, L]).
 
-Muscle force (MODEL.md §2)
+Muscle force (paper §2.2)
     F_i = Fmax · taper_i · Pc_i   [dyn/cm, per unit depth]
 
     along lateral link i, pulling its two end nodes together (``Structure.forces(...,

@@ -1,4 +1,4 @@
-"""Energetics of a swimmer (paper §2.4, Eqs. 18-24; MODEL.md §4).
+"""Energetics of a swimmer (paper §2.4, Eqs. 18-24; the book's chapter "Energetics and kinematics").
 
 Per muscle segment i the mechanical power is W_i = −F_i·dL_i/dt (shortening under tension is
 positive work). Over k steady cycles the metabolic energy is

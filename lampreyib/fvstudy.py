@@ -24,7 +24,7 @@ Method (open loop: the kinematics are held fixed)
       so this split is close to the swimmer's, which is taken at the rate the muscles see.
 
     Over the analysis window (the whole steady cycles of :func:`lampreyib.analysis.analysis_window`)
-    each variant gives W+, W−, the metabolic energy E = ∫(W+ + ω|W−|) dt (MODEL.md §4), scaled
+    each variant gives W+, W−, the metabolic energy E = ∫(W+ + ω|W−|) dt (paper §2.4, Eqs. 19–21), scaled
     from the stored segments to the whole body by n_muscles/n_stored, and a CoT estimate
     E/(duration·U·m_b) with the run's measured speed U and body mass m_b. Because the body does
     not respond to the changed forces, this is the cost of producing the *same* movement with a

@@ -1,4 +1,4 @@
-"""Kinematics of a swimmer from its midline (paper §2.5; MODEL.md §5).
+"""Kinematics of a swimmer from its midline (paper §2.5; the book's chapter "Energetics and kinematics").
 
 All functions take sampled midlines ``Xm`` (frames, n, 2) at times ``t`` (frames,), head at
 index 0, in any consistent length unit; results are returned in that unit (and in body
@@ -315,7 +315,7 @@ def centreline(X, static):
 
 
 def summary(t, Xm, length, t0, t1, frequency=1.0, nu=0.01, v_act=None, com=None, tail=None, wave_line=None):
-    """All kinematic measures of MODEL.md §5 over [t0, t1] (lengths in the unit of Xm).
+    """All kinematic measures of the paper's §2.5 over [t0, t1] (lengths in the unit of Xm).
 
     Returns U, U_Ls, A, A_L, wavelength, wavelength_L, wave_speed, wave_speed_Ls, Re, St and,
     when ``v_act`` (the activation wave speed, length/s) is given, phase_lag. ``wave_line``

@@ -1,7 +1,7 @@
 """What the paper reports, and ours beside it (Hamlet, Fauci & Tytell 2015, §3 and §4).
 
 ``PAPER`` lists the numbers and the quantitative claims of the paper's Results and
-Discussion (MODEL.md §6), each with the paper's wording and section. :func:`table` computes
+Discussion (paper §3 and §4), each with the paper's wording and section. :func:`table` computes
 our value for each from the stored swimmer runs (one folder per code under the data root,
 read with :func:`lampreyib.analysis.analyze`) and returns rows ``{quantity, paper, ours,
 note}``. A quantity whose runs are missing gets ``ours = None`` and a note saying which runs
