@@ -23,13 +23,16 @@ linearisation, spread at X^{n+½}, carries a torque of second order (δX × F₀
 as a rigid rotation field, so the fluid receives no net force and no net torque at every step.
 
 Since u^{n+1} is linear in F, Ū = U_b + 𝕄 F with U_b = J(u^n + H r^n)/2 and 𝕄 F = J H S F/(2ρ)
-(one spreading, one fluid solve and one interpolation per product), and W solves
+(one spreading, one fluid solve and one interpolation per product), and the force solves
 
-    (I + 𝕄 Q D) W = U_b + 𝕄 F₀ − U^n.
+    (I + Q D 𝕄) F = F₀ − Q D (U_b − U^n).
 
-It is solved by GMRES (right-preconditioned, so that the residual it reports is the true
-one), from the right-hand side computed with one fluid solve of r^n + S F₀/ρ. The
-preconditioner (:class:`GridMobility`) inverts I + 𝕄 D exactly at the positions and D it is
+It is solved for the force, not for W: the residual is then the force's own inconsistency
+(with W = Ū − U^n the residual of the velocity equation is amplified by D, up to
+(Δt/Δt_c)², in the force; at a relative 1e-6 that fed a slow growth of round-off on L/137).
+GMRES (right-preconditioned, so that the residual it reports is the true one) starts from F₀,
+the explicit step's force; U_b takes one fluid solve of r^n. The
+preconditioner (:class:`GridMobility`) inverts I + D 𝕄 exactly at the positions and D it is
 built from: H is translation invariant on the periodic grid, so restricted to the grid values
 the nodes' stencils touch (a band along the body: 265 values on the quick grid, 750 on the
 paper's) it is a dense matrix read off the response to one impulse per component, and the
@@ -167,10 +170,12 @@ class FluidResponse:
         return self.u, self.v
 
 
-def fgmres(matvec, b, psolve=None, tol=1e-6, maxiter=50, x0=None, rtol0=0.0):
+def fgmres(matvec, b, psolve=None, tol=1e-6, maxiter=50, x0=None, rtol0=0.0, r0=None, coeffs=False):
     """Right-preconditioned (flexible) GMRES without restarts: x ≈ A⁻¹ b with ‖b − A x‖ ≤
     max(tol ‖b‖, rtol0 ‖b − A x0‖), A given by ``matvec``, the preconditioner by ``psolve``
-    (≈ A⁻¹; None: none); x0 the first guess (None: 0).
+    (≈ A⁻¹; None: none); x0 the first guess (None: 0), r0 its residual if known (else one
+    product makes it). With ``coeffs``, also y: x = x0 + Σ_j y_j z_j, z_j the preconditioned
+    vectors in the order ``matvec`` was applied to them (after x0, where it was applied to x0).
     Arnoldi by classical Gram–Schmidt, twice. Returns (x, iterations, relative residual,
     converged). Deterministic: the same inputs give the same bits."""
     b = np.asarray(b, dtype=np.float64)
@@ -178,12 +183,15 @@ def fgmres(matvec, b, psolve=None, tol=1e-6, maxiter=50, x0=None, rtol0=0.0):
     bnorm = float(np.linalg.norm(b))
     x = np.zeros(n) if x0 is None else np.array(x0, dtype=np.float64)
     if bnorm == 0.0:
-        return np.zeros(n), 0, 0.0, True
-    r = b - matvec(x) if x0 is not None else b.copy()
+        return (np.zeros(n), 0, 0.0, True) + ((np.zeros(0),) if coeffs else ())
+    if r0 is not None:
+        r = np.array(r0, dtype=np.float64)
+    else:
+        r = b - matvec(x) if x0 is not None else b.copy()
     beta = float(np.linalg.norm(r))
     target = max(tol * bnorm, rtol0 * beta)
     if beta <= target:
-        return x, 0, beta / bnorm, True
+        return (x, 0, beta / bnorm, True) + ((np.zeros(0),) if coeffs else ())
     m = max(1, int(maxiter))
     V = np.empty((m + 1, n))
     Z = np.empty((m, n))
@@ -232,7 +240,7 @@ def fgmres(matvec, b, psolve=None, tol=1e-6, maxiter=50, x0=None, rtol0=0.0):
         s = g[i] - R[i, i + 1:k] @ y[i + 1:k]
         y[i] = s / R[i, i] if R[i, i] != 0.0 else 0.0
     x = x + y @ Z[:k]
-    return x, k, res / bnorm, bool(res <= target)
+    return (x, k, res / bnorm, bool(res <= target)) + ((y,) if coeffs else ())
 
 
 def link_gradient(X, a, b, n_nodes):
@@ -403,17 +411,17 @@ def interp_matrix(idx, w, ny, nx):
 
 
 class GridMobility:
-    r"""The preconditioner of the implicit step: I + 𝕄 D inverted exactly at the positions and
+    r"""The preconditioner of the implicit step: I + D 𝕄 inverted exactly at the positions and
     D it is built from. H is translation invariant on the periodic grid, so its restriction
     H_t to the grid values that the nodes' stencils touch (a band along the body) is a dense
     matrix read from the response to one impulse per velocity component (:meth:`kernel`,
     once per Δt). With J_t, S_t = J_tᵀ/h² the interpolation and spreading on those values,
     𝕄 = J_t H_t S_t / (2ρ) exactly (no node filter), and by the Woodbury identity
 
-        (I + 𝕄 D)⁻¹ = I − J_t H̃_t (I + S_t D J_t H̃_t)⁻¹ S_t D,   H̃_t = H_t / (2ρ),
+        (I + D 𝕄)⁻¹ = I − D J_t H̃_t (I + S_t D J_t H̃_t)⁻¹ S_t,   H̃_t = H_t / (2ρ),
 
     a dense LU of the size of the touched band (a few hundred to a few thousand values)
-    rather than of the nodes' 2N unknowns."""
+    rather than of the nodes' 2N unknowns; H̃_t B⁻¹ (B the bracket) is formed once per build."""
 
     def __init__(self, response, kind):
         self.resp = response
@@ -443,8 +451,8 @@ class GridMobility:
         return self._tiled
 
     def build(self, Xd, D, dt, kcode, rho):
-        """The preconditioner's solve z ≈ (I + 𝕄 D)⁻¹ r for node positions Xd (where the delta
-        function sees the nodes) and the sparse D."""
+        """For node positions Xd (where the delta function sees the nodes) and D (sparse or
+        :class:`FactoredSum`): the function c with (I + D 𝕄)⁻¹ v = v − c(v) at them."""
         import scipy.linalg as sla
 
         g = self.resp.fl.grid
@@ -483,11 +491,12 @@ class GridMobility:
         # H̃_t B⁻¹ formed once (from Bᵀ Z = H̃_tᵀ), so that each application is one dense product
         HB = np.ascontiguousarray(sla.lu_solve(lu, Ht.T, trans=1, check_finite=False).T)
 
-        def solve(rr):
-            return rr - Jt @ (HB @ (St @ (D @ rr)))
+        def correction(v):
+            # (I + D 𝕄)⁻¹ v = v − D J_t H̃_t B⁻¹ S_t v (the push-through identity on the above)
+            return D @ (Jt @ (HB @ (St @ v)))
 
         self.n_touched = nt
-        return solve
+        return correction
 
 
 def _perp_flat(X):
@@ -676,47 +685,54 @@ class ImplicitCoupling:
                 p = _perp_flat(Xh) if getattr(self.lin, "free", False) else None
                 pp = float(p @ p) if p is not None else 0.0
 
-                def QD(x):
-                    y = D @ x
+                def Q(y):
                     if p is not None and pp > 0:
-                        y -= p * (float(p @ y) / pp)
+                        y = y - p * (float(p @ y) / pp)
                     return y
 
-                # right-hand side: U_b + 𝕄 F₀ − U^n from one solve of r^n + S F₀/ρ
+                # U_b = J(u^n + H r^n)/2 from one solve of r^n
                 r = self.resp
-                r.ru[...] = ru
-                r.rv[...] = rv
-                Fs = F0 if nf is None else nf.forces(F0, Xh)
-                self._spread(np.ascontiguousarray(Fs * (1.0 / fl.rho)), r.ru, r.rv)
-                ua, va = r.solve(r.ru, r.rv, dt)
+                ua, va = r.solve(ru, rv, dt)
                 Ub = self._interp_avg(u0, v0, ua, va)
                 if nf is not None:
                     Ub = nf.velocities(Ub, Xh)
-                b = (Ub - Up).ravel()
+                dU = (Ub - Up).ravel()
+                F0f = F0.ravel()
+                k, res, ok = 0, 0.0, True
                 if D is None:
-                    W = b
-                    k, res, ok = 0, 0.0, True
+                    F = F0f
                 else:
                     self._fresh = False
-                    psolve = self._ensure_pc(Xh, D if D_pc is None else D_pc, dt)
+                    pc = self._ensure_pc(Xh, D if D_pc is None else D_pc, dt)
+                    psolve = None if pc is None else (lambda v: v - Q(pc(v)))   # ≈ (I + Q D 𝕄)⁻¹
+                    images = []   # 𝕄 of every vector the operator is applied to, in order
 
                     def matvec(x):
-                        return x + self._mobility(QD(x).reshape(-1, 2), dt).ravel()
+                        Mx = self._mobility(x.reshape(-1, 2), dt).ravel()
+                        images.append(Mx)
+                        return x + Q(D @ Mx)
 
-                    W, k, res, ok = fgmres(matvec, b, psolve, self.tol, self.maxiter)
+                    # (I + Q D 𝕄) F = F₀ − Q D (U_b − U^n), from F₀ (the explicit force)
+                    rhs = F0f - Q(D @ dU)
+                    F, k, res, ok, y = fgmres(matvec, rhs, psolve, self.tol, self.maxiter, x0=F0f, coeffs=True)
+                    MF = images[0] + (y @ np.asarray(images[1:1 + y.size]) if y.size else 0.0)
                     if self._fresh:
                         self.pc_iters = k
                     refine = getattr(self.lin, "refine", None)
                     n_ref = 0
                     while ok and refine is not None and n_ref < self.max_refine:
-                        upd = refine(W)
+                        upd = refine((dU + MF).reshape(-1, 2))   # W = U_b + 𝕄 F − U^n
                         if upd is None:
                             break
                         dF0, D = upd   # the forces linearised again about the solved step (semi-smooth Newton)
-                        F0 = F0 + dF0
-                        b = b + self._mobility(np.ascontiguousarray(dF0), dt).ravel()
+                        F0f = F0f + dF0.ravel()
+                        rhs = F0f - Q(D @ dU)
+                        r0 = rhs - F - Q(D @ MF)
+                        images = [MF]
                         # the correction to 1e-2 of its own size (or to tol, if that is looser)
-                        W, k2, res, ok = fgmres(matvec, b, psolve, self.tol, self.maxiter, x0=W, rtol0=1e-2)
+                        F, k2, res, ok, y = fgmres(matvec, rhs, psolve, self.tol, self.maxiter, x0=F, rtol0=1e-2,
+                                                   r0=r0, coeffs=True)
+                        MF = images[0] + (y @ np.asarray(images[1:1 + y.size]) if y.size else 0.0)
                         k += k2
                         n_ref += 1
                     self.refinements += n_ref
@@ -730,7 +746,7 @@ class ImplicitCoupling:
                         f"in {k} iterations (relative residual {res:.3g} > tol {self.tol:g}) — likely cause: dt too "
                         f"large for the linearised forces, or a structure driven unstable (raise krylov_maxiter or "
                         f"reduce dt)", t=fl.t, step=fl.nstep, quantity="implicit solve", value=res)
-                F = F0 - (QD(W).reshape(-1, 2) if D is not None else 0.0)
+                F = F.reshape(-1, 2)
                 F = np.ascontiguousarray(F)
                 Fs = F if nf is None else nf.forces(F, Xh)
                 Fs = np.ascontiguousarray(Fs * (1.0 / fl.rho))

@@ -278,8 +278,24 @@ class Swimmer:
         if self.bending is not None:
             self.bending.add_forces(X, F)
         n, L = self._blocks.directions(X)
-        Keff = np.where((st.link_kind == 1) & (L < st.link_R), 0.0, st.link_K)
+        # a tension-only link's slope: K where it is not slack by more than a relative 1e-8 (the
+        # force itself is exact; the slope is the linearisation's choice, and _refine corrects it
+        # where the step crossed the rest length by more). Exactly at rest the lateral links'
+        # lengths differ from their rest lengths by round-off only: with the slope switching
+        # between 0 and K from step to step at random, the step's linear model changed every
+        # step, round-off grew (tenfold in 0.05 s on L/137) and the preconditioner went stale.
+        to = np.flatnonzero(st.link_kind == 1)
+        Keff = st.link_K.copy()
+        Keff[to[L[to] < st.link_R[to] * (1.0 - 1e-8)]] = 0.0
         ratio = np.divide(st.link_R, L, out=np.zeros_like(L), where=L > 0)
+        # within that band the link is a linear spring in the force too (a compression of at most
+        # 1e-8 of its rest length resisted, K·1e-8·R at most), so that near rest the step's model
+        # is exactly linear
+        band = to[(L[to] < st.link_R[to]) & (Keff[to] > 0)]
+        if band.size:
+            Tb = np.zeros(st.n_links)
+            Tb[band] = st.link_K[band] * (L[band] - st.link_R[band])
+            F += st.forces(X, link_tension=Tb) - st.forces(X)
         tl = np.divide(T, L, out=np.zeros_like(L), where=L > 0)
         half = 0.5 * dt
         c_par = half * Keff
@@ -289,7 +305,11 @@ class Swimmer:
                      "TL": scale * dPdL / self.L0,   # ∂T/∂L of each muscle, dyn/cm per cm
                      "TV": scale * dPdV,             # ∂T/∂V_m, V_m in L0/s
                      "n": n, "nm": n[d._links_a], "f": f, "scale": scale, "half": half, "c_par": c_par,
-                     "c_perp": half * (Keff * (1.0 - ratio) + tl), "N": N}
+                     "c_perp": half * (Keff * (1.0 - ratio) + tl), "N": N,
+                     # the tension-only links: their extension and tension at X, and slope
+                     "to": to, "to_ext": L[to] - st.link_R[to],
+                     "to_T": st.link_K[to] * np.where(Keff[to] > 0, L[to] - st.link_R[to], 0.0),
+                     "to_K": Keff[to], "to_ratio": ratio[to]}
         D, D_pc = self._muscle_D()
         return F, D, D_pc
 
@@ -343,34 +363,59 @@ class Swimmer:
         return np.ascontiguousarray(c["Lm"] + dL / self.L0), np.ascontiguousarray(Vm_f), dL, V_rel_f
 
     def _refine(self, W):
-        """(lampreyib.implicit) The muscle tension of the solved step against the kernel's at the
-        same final length and rate: None where they agree to ``_refine_tol`` × Fmax; else the
-        linearisation again, about the final length and rate (a semi-smooth Newton step: the
-        force–velocity factor has a kink at vc = 0 and clips), as the force change at W = 0
-        and the new D."""
+        """(lampreyib.implicit) The tensions of the solved step against the model's at the same
+        final length and rate: None where they agree to ``_refine_tol`` × Fmax; else the
+        linearisation again about the solved step (a semi-smooth Newton step), as the force
+        change at W = 0 and the new D. Two kinds of tension have kinks: the muscles'
+        (the force–velocity factor at vc = 0, and its clips; against the kernel's tension at the
+        final length and rate) and the tension-only links' (at their rest length)."""
         from . import _muscle
 
         c = self._lin
         W = W.reshape(-1, 2)
-        Lf, Vf, dL, _ = self._final_inputs(c["half"] * W, W)
+        dX = c["half"] * W
+        Lf, Vf, dL, _ = self._final_inputs(dX, W)
         bk = self.bank
         Pc = np.empty(bk.n)
         _muscle.step(bk.state.copy(), Lf, Vf, c["u"], self.dt, bk._p, bk._flags, bk._spring, Pc)
         Tk = c["scale"] * Pc
         dVm = Vf - c["Vm"]
         T_lin = c["Tm"] + c["TL"] * dL + c["TV"] * dVm
-        if not T_lin.size or np.max(np.abs(Tk - T_lin)) <= self._refine_tol * max(self.Fmax, 1e-300):
+        st = self.ib.structure
+        to = c["to"]
+        n_to = c["n"][to]
+        a_to, b_to = st.link_a[to], st.link_b[to]
+        dL_to = np.einsum("ij,ij->i", n_to, dX[b_to] - dX[a_to])
+        K_to = st.link_K[to]
+        T_to = K_to * np.maximum(c["to_ext"] + dL_to, 0.0)          # the true tension at the final length
+        e_to = np.abs(T_to - (c["to_T"] + c["to_K"] * dL_to))
+        tol = self._refine_tol * max(self.Fmax, 1e-300)
+        bad_m = T_lin.size and np.max(np.abs(Tk - T_lin)) > tol
+        bad_t = e_to.size and np.max(e_to) > tol
+        if not (bad_m or bad_t):
             return None
-        dPdL, dPdV = self._muscle_slopes(Lf, Vf)
-        TL = c["scale"] * dPdL / self.L0
-        TV = c["scale"] * dPdV
-        Tm = Tk - TL * dL - TV * dVm            # the new model's tension at W = 0
-        dT = Tm - c["Tm"]
-        ia, ib, nm, N = self.drive._ia, self.drive._ib, c["nm"], c["N"]
+        N = c["N"]
         dF = np.zeros((N, 2))
-        for k in range(2):   # a tension along each muscle link: +T n on node a, −T n on node b
-            dF[:, k] = np.bincount(ia, dT * nm[:, k], minlength=N) - np.bincount(ib, dT * nm[:, k], minlength=N)
-        c["Tm"], c["TL"], c["TV"] = Tm, TL, TV
+        if bad_m:
+            dPdL, dPdV = self._muscle_slopes(Lf, Vf)
+            TL = c["scale"] * dPdL / self.L0
+            TV = c["scale"] * dPdV
+            Tm = Tk - TL * dL - TV * dVm            # the new model's tension at W = 0
+            dT = Tm - c["Tm"]
+            ia, ib, nm = self.drive._ia, self.drive._ib, c["nm"]
+            for k in range(2):   # a tension along each link: +T n on node a, −T n on node b
+                dF[:, k] += np.bincount(ia, dT * nm[:, k], minlength=N) - np.bincount(ib, dT * nm[:, k], minlength=N)
+            c["Tm"], c["TL"], c["TV"] = Tm, TL, TV
+        if bad_t:
+            K_new = np.where(c["to_ext"] + dL_to >= 0.0, K_to, 0.0)
+            T0 = T_to - K_new * dL_to               # the new model's tension at W = 0
+            dT = T0 - c["to_T"]
+            for k in range(2):
+                dF[:, k] += np.bincount(a_to, dT * n_to[:, k], minlength=N) - np.bincount(b_to, dT * n_to[:, k], minlength=N)
+            dK = K_new - c["to_K"]
+            c["c_par"][to] += c["half"] * dK
+            c["c_perp"][to] += c["half"] * dK * (1.0 - c["to_ratio"])
+            c["to_T"], c["to_K"] = T0, K_new
         D, _ = self._muscle_D()
         return dF, D
 
