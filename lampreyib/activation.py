@@ -24,8 +24,8 @@ Muscle force (paper §2.2)
     link_tension=T)``); taper_i = w_i/w_max; Pc_i from :class:`lampreyib.muscle.MuscleBank`,
     which takes the segment length and rate in units of the rest length L0 (the link length of
     the straight body): L/L0 and (dL/dt)/L0 [1/s].
-    Default Fmax = f·P0·w_max/6 with f = FMAX_FACTOR of the body: 0.4 for the thin body
-    (1.18e4 dyn/cm), 1.5 for the wide one (P0·w_max/4 ≈ 1.5e5 dyn/cm). P0·w_max/6 is the isometric
+    Default Fmax = f·P0·w_max/6 with f = FMAX_FACTOR of the body: 0.35 for the thin body
+    (1.03e4 dyn/cm), 1.5 for the wide one (P0·w_max/4 ≈ 1.5e5 dyn/cm). P0·w_max/6 is the isometric
     stress P0 = 60.86 mN/mm² acting on the lateral fibre of a three-fibre beam with the body's
     second moment (each lateral fibre has a cross-section w/6 at ±w/2: 2·(w/6)·(w/2)² = w³/12).
     The factor is the calibration (book, "Body, fluid and coupling"); for the wide body: the paper's tail-beat
@@ -147,8 +147,9 @@ def stimulus(t, s_muscle, side, wave: ActivationWave | None = None):
 #: Fmax in units of P0·w_max/6 (the isometric force of a lateral fibre of the widest section,
 #: module docstring) for each named body (``BodyConfig.width_profile``), calibrated so that
 #: `VLWσ` sweeps its tail over about 0.24 L peak to peak: the wide body on h = L/68 (1.5), the
-#: thin body on h = L/137 (0.4: 1.18e4 dyn/cm; the Body chapter, "The force scale")
-FMAX_FACTOR = {"thin": 0.4, "wide": 1.5}
+#: thin body on h = L/137 (0.35: 1.03e4 dyn/cm; in 3-s runs `VLWσ` swept its tail over 0.262 L
+#: over 1-3 s at 0.35 and 0.282 L at 0.4, still settling; the Body chapter, "Muscles and activation")
+FMAX_FACTOR = {"thin": 0.35, "wide": 1.5}
 
 
 def default_fmax(body):

@@ -165,7 +165,7 @@ def test_muscle_drive_tension(body):
     muscle[d.links[d.active_index]] = True
     assert np.all(T[~muscle] == 0)
     assert np.allclose(T[d.links[d.active_index]], d.Fmax * d.taper[d.active_index] * Pc)
-    assert d.Fmax == pytest.approx(0.4 * A.P0_CGS * body.w_max / 6)   # the thin body's calibrated default (activation.FMAX_FACTOR)
+    assert d.Fmax == pytest.approx(0.35 * A.P0_CGS * body.w_max / 6)   # the thin body's calibrated default (activation.FMAX_FACTOR)
     # a contracting left side bends the body towards the left (+y): positive curvature
     st = body.structure
     Tl = np.zeros(st.n_links)
