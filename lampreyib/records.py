@@ -43,6 +43,7 @@ def summary(run_dir, t0=1.0, width=0.5):
     s_starts, speeds = interval_speeds(run, width)
     fail = run.failure
     rec = {"dir": str(run_dir), "code": run.config["code"], "numerics": run.config["numerics"],
+           "Fmax": float(run.metadata["Fmax"]) if run.metadata and "Fmax" in run.metadata else None,
            "t_reached": t_reached, "finished": bool(run.finished), "failure": fail,
            "window_s": width, "power_erg_s": power.tolist(), "speed_Ls": (speeds / L).tolist(),
            "stable": fail is None and bool(np.all(power >= 0.0)),

@@ -49,6 +49,10 @@ def test_summary_of_a_finished_and_of_a_blown_up_run(tmp_path):
     (d,) = [p for p in (tmp_path / "ok").iterdir() if p.is_dir()]
     s = records.summary(d, width=0.1)
     assert s["finished"] and s["failure"] is None and s["stable"]
+    from lampreyib.activation import default_fmax
+    from lampreyib.body import BodyConfig, build_body
+
+    assert s["Fmax"] == pytest.approx(default_fmax(build_body(BodyConfig(**cfg.body))), rel=1e-12)
     assert s["t_reached"] == pytest.approx(0.2, abs=1e-9)
     assert len(s["speed_Ls"]) == len(s["power_erg_s"]) == 2
     assert all(math.isfinite(x) for x in s["speed_Ls"] + s["power_erg_s"])
