@@ -326,3 +326,30 @@ def test_explicit_swimmer_refuses_the_implicit_dt():
     cfg.numerics.scheme = "explicit"
     with pytest.raises(LampreyError, match="stiff-link stability limit"):
         Swimmer(cfg)
+
+
+def test_swimmer_at_rest_keeps_round_off_from_growing_on_a_fine_grid():
+    """The passive swimmer (before its first stimulus) on a small domain at the L/137 spacing,
+    at dt = 9.2e-4 s (10× its explicit limit): the flow stays at round-off (its largest speed
+    over steps 30–50 within 3× of that over steps 15–20; measured 1.2×), and the kept
+    preconditioner stays good (measured 1 iteration a step). With the tension-only links'
+    slopes switching between 0 and K at round-off (the slope at the exact rest length), the
+    solves took 11 iterations a step, and round-off grew fivefold in 50 steps of a longer
+    run of the same case."""
+    from lampreyib.swimmer import Swimmer
+
+    cfg = profile("paper")
+    cfg.fluid.Lx_L, cfg.fluid.Ly_L, cfg.fluid.head_x_L, cfg.fluid.nx = 2.0, 1.0, 1.5, 274
+    cfg.numerics.scheme = "implicit"
+    cfg.numerics.muscle_rate_filter_s = 0.0
+    cfg.numerics.dt = 9.24e-4
+    sw = Swimmer(cfg, check_dt=False)
+    speeds = []
+    for _ in range(50):
+        sw.step()
+        speeds.append(sw.ib.fluid.last_umax + sw.ib.fluid.last_vmax)
+    assert sw.t < 0.1 and sw.force.max() == 0.0   # no muscle has been stimulated
+    early = max(speeds[15:20])
+    assert 0 < early < 1e-6
+    assert max(speeds[30:]) < 3 * early, (early, max(speeds[30:]))
+    assert sw.ib.implicit.iterations / sw.ib.implicit.solves < 3
