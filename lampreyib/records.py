@@ -3,11 +3,10 @@ data are made and committed as JSON with the run's provenance, so that the book 
 instead of analysing every run (``python -m lampreyib.records OUT.json [--t0 T] RUN_DIR …``).
 
 :func:`summary` reads one stored run (finished, blown up or still running): the simulated time
-reached, its failure, the speed and the muscles' power over each half second, whether it is
-stable, and ``lampreyib analyze``'s numbers over [t0, the last whole second reached]. A run is
-counted unstable when it stopped with a blow-up, or when the muscles absorb power on average
-over any half second (a free swimmer's muscles cannot: the energy would come from the
-numerics; the Body chapter, "The time step and the grid over the first seconds").
+reached, its failure, the speed and the muscles' power over each half second (and the lowest
+of those: a numerical instability shows as muscles absorbing power on average, far more than
+any code's eccentric work; the Body chapter, "The time step and the grid over the first
+seconds"), and ``lampreyib analyze``'s numbers over [t0, the last whole second reached].
 """
 from __future__ import annotations
 
@@ -26,8 +25,8 @@ ANALYSIS_KEYS = ("U_Ls", "A_L", "St", "Re", "wavelength_L", "wave_speed_Ls", "ph
 
 def summary(run_dir, t0=1.0, width=0.5):
     """The numbers of one stored run: the simulated time reached, its failure (or None), the
-    mean speed (L/s) and muscle power (erg/s per cm) over each ``width`` seconds from 0, whether
-    it is stable (no failure and no window of negative mean muscle power), and, over [t0, the
+    mean speed (L/s) and muscle power (erg/s per cm) over each ``width`` seconds from 0 and the
+    lowest of those powers, whether it blew up, and, over [t0, the
     last whole second reached] when that spans a second, ``analyze``'s kinematics and the
     muscles' positive and negative work per second."""
     from .analysis import analyze
@@ -46,7 +45,7 @@ def summary(run_dir, t0=1.0, width=0.5):
            "Fmax": float(run.metadata["Fmax"]) if run.metadata and "Fmax" in run.metadata else None,
            "t_reached": t_reached, "finished": bool(run.finished), "failure": fail,
            "window_s": width, "power_erg_s": power.tolist(), "speed_Ls": (speeds / L).tolist(),
-           "stable": fail is None and bool(np.all(power >= 0.0)),
+           "blew_up": fail is not None, "lowest_power_erg_s": float(power.min()) if power.size else None,
            "provenance": run.provenance if run.finished else None}
     t1 = float(np.floor(t_reached + 1e-9))
     if fail is None and run.finished and t1 - t0 >= 1.0 - 1e-9:

@@ -39,7 +39,7 @@ def test_variants_switch_off_one_regularisation_each():
 
 def test_summary_of_a_finished_and_of_a_blown_up_run(tmp_path):
     """A finished short run: its simulated time, one speed and one muscle power per window, no
-    failure, stable. A run stopped by its strain limit: the failure recorded and not stable."""
+    failure. A run stopped by its strain limit: the failure recorded, blown up."""
     from lampreyib.sweep import run_case
 
     cfg = profile("quick", "VLWσ")
@@ -48,7 +48,8 @@ def test_summary_of_a_finished_and_of_a_blown_up_run(tmp_path):
     run_case("VLWσ", config=cfg.to_dict(), out_root=str(tmp_path / "ok"))
     (d,) = [p for p in (tmp_path / "ok").iterdir() if p.is_dir()]
     s = records.summary(d, width=0.1)
-    assert s["finished"] and s["failure"] is None and s["stable"]
+    assert s["finished"] and s["failure"] is None and not s["blew_up"]
+    assert s["lowest_power_erg_s"] == min(s["power_erg_s"])
     from lampreyib.activation import default_fmax
     from lampreyib.body import BodyConfig, build_body
 
@@ -66,4 +67,4 @@ def test_summary_of_a_finished_and_of_a_blown_up_run(tmp_path):
     run_case("VLWσ", config=cfg.to_dict(), out_root=str(tmp_path / "bad"))
     (d,) = [p for p in (tmp_path / "bad").iterdir() if p.is_dir()]
     s = records.summary(d, width=0.1)
-    assert s["failure"] is not None and not s["stable"] and not s["finished"]
+    assert s["failure"] is not None and s["blew_up"] and not s["finished"]
