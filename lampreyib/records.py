@@ -20,7 +20,7 @@ from .errors import LampreyError
 
 #: analyze's numbers kept in a record
 ANALYSIS_KEYS = ("U_Ls", "A_L", "St", "Re", "wavelength_L", "wave_speed_Ls", "phase_lag", "CoT", "CP", "P_erg_s",
-                 "W_pos", "W_neg")
+                 "W_pos", "W_neg", "W_pos_win", "W_neg_win", "CoT_win")
 
 
 def summary(run_dir, t0=1.0, width=0.5):
