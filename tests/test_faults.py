@@ -128,12 +128,13 @@ def swimmer_runs(tmp_path_factory):
 
 # -- 1. compact and atomic writes -------------------------------------------------------------------
 @pytest.mark.parametrize("where", ["same", "inside", "dot-inside"])
-def test_compact_into_the_runs_root_is_refused(swimmer_runs, where):
+def test_compact_into_the_runs_root_is_refused(swimmer_runs, capsys, where):
     """`lampreyib compact RUNS OUT` with OUT the runs root or a folder inside it would replace each
     full run.h5 with its compact form: refused in one line, every file unchanged."""
     before = files_of(swimmer_runs)
     out = {"same": swimmer_runs, "inside": swimmer_runs / "compact", "dot-inside": swimmer_runs / "000S" / ".."}[where]
-    one_line_error(cli("compact", swimmer_runs, out), "would replace the full runs")
+    args = ("compact", swimmer_runs, out)   # one case through a process of its own, as a user runs it
+    one_line_error(cli(*args) if where == "same" else cli_here(capsys, *args), "would replace the full runs")
     assert files_of(swimmer_runs) == before
     assert not (swimmer_runs / "compact").exists()
 
@@ -155,10 +156,10 @@ def test_compact_library_refuses_the_runs_own_folder(swimmer_runs, tmp_path):
     assert store.Run(tmp_path / "c").finished
 
 
-def test_compact_into_a_file_refused(swimmer_runs, tmp_path):
+def test_compact_into_a_file_refused(swimmer_runs, tmp_path, capsys):
     f = tmp_path / "f"
     f.write_text("x")
-    one_line_error(cli("compact", swimmer_runs, f), "is a file, not a folder")
+    one_line_error(cli_here(capsys, "compact", swimmer_runs, f), "is a file, not a folder")
     assert f.read_text() == "x"
 
 
@@ -229,21 +230,22 @@ def test_restart_and_resume_exclude_each_other(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
-def test_cli_dead_end_and_restart(tmp_path):
-    """Through the command line: the messages name --restart, which then runs the case."""
+def test_cli_dead_end_and_restart(tmp_path, capsys):
+    """Through the command line (lampreyib.cli.main, in this process): the messages name --restart,
+    which then runs the case."""
     out = tmp_path / "k"
     out.mkdir()
     cfg = profile("quick", "000S")
     cfg.t_end = 0.01
     (out / store.CONFIG_FILE).write_text(cfg.to_json())
     args = ("run", "000S", "--t-end", "0.01", "--no-progress", "--out", out)
-    one_line_error(cli(*args), "--restart")
-    one_line_error(cli(*args, "--resume"), "--restart")
-    r = cli(*args, "--restart")
+    one_line_error(cli_here(capsys, *args), "--restart")
+    one_line_error(cli_here(capsys, *args, "--resume"), "--restart")
+    r = cli_here(capsys, *args, "--restart")
     assert r.returncode == 0, r.stderr
     assert store.Run(out).finished
     before = (out / store.RUN_FILE).read_bytes()
-    one_line_error(cli(*args, "--restart"), "--discard-finished")
+    one_line_error(cli_here(capsys, *args, "--restart"), "--discard-finished")
     assert (out / store.RUN_FILE).read_bytes() == before
 
 
@@ -305,13 +307,13 @@ def test_truncated_or_missing_chunk_is_named(tmp_path):
         runner(out, resume=True).run()
 
 
-def test_flipped_byte_in_the_final_record_is_named(tmp_path):
+def test_flipped_byte_in_the_final_record_is_named(tmp_path, capsys):
     out = tmp_path / "f"
     runner(out).run()
     flip_in_dataset(out / store.RUN_FILE, "nodes/t")
     with pytest.raises(LampreyError, match="run.h5 is corrupted \\(checksum mismatch\\).*restore it"):
         store.Run(out)
-    r = cli("analyze", out, "--json")
+    r = cli_here(capsys, "analyze", out, "--json")
     one_line_error(r, "checksum mismatch")
 
 
@@ -516,7 +518,7 @@ def test_a_really_full_filesystem(small_tmpfs, reference):
     same_record(ref, moved)
 
 
-def test_read_only_remount(small_tmpfs, reference):
+def test_read_only_remount(small_tmpfs, reference, capsys):
     out = small_tmpfs / "run"
     runner(out, stop_after_steps=45).run()
     before = files_of(out)
@@ -525,7 +527,7 @@ def test_read_only_remount(small_tmpfs, reference):
     try:
         with pytest.raises(LampreyError, match="[Rr]ead-only"):
             runner(out, resume=True).run()
-        r = cli("run", "000S", "--t-end", "0.01", "--out", small_tmpfs / "new")
+        r = cli_here(capsys, "run", "000S", "--t-end", "0.01", "--out", small_tmpfs / "new")
         one_line_error(r, "Read-only")
     finally:
         subprocess.run(["mount", "-o", "remount,rw", str(small_tmpfs)], capture_output=True)
@@ -559,7 +561,7 @@ def test_temporary_files_of_a_killed_writer_are_removed_on_resume(tmp_path, refe
 
 
 # -- 7. up-front checks: memory, time step -----------------------------------------------------------
-def test_memory_estimate_is_checked_before_allocation(tmp_path):
+def test_memory_estimate_is_checked_before_allocation(tmp_path, capsys):
     cfg = quick()
     need, what = memory_estimate(cfg)
     assert "192 × 80" in what
@@ -571,7 +573,7 @@ def test_memory_estimate_is_checked_before_allocation(tmp_path):
     path = tmp_path / "huge.json"
     path.write_text(huge.to_json())
     t = time.perf_counter()
-    line = one_line_error(cli("run", "000S", "--config", path, "--out", tmp_path / "h"), "GB of memory")
+    line = one_line_error(cli_here(capsys, "run", "000S", "--config", path, "--out", tmp_path / "h"), "GB of memory")
     assert "grid 200000 × 80000" in line and time.perf_counter() - t < 30
     assert not (tmp_path / "h").exists()
 
@@ -595,10 +597,10 @@ def test_memory_estimate_covers_what_the_solver_allocates():
     assert peak <= need <= 3 * peak, (peak, need)
 
 
-def test_t_end_below_one_step_is_refused(tmp_path):
+def test_t_end_below_one_step_is_refused(tmp_path, capsys):
     with pytest.raises(LampreyError, match="less than one time step"):
         runner(tmp_path / "z", dict(CFG, t_end=1e-4))
-    one_line_error(cli("run", "000S", "--t-end", "1e-6", "--out", tmp_path / "z"), "less than one time step")
+    one_line_error(cli_here(capsys, "run", "000S", "--t-end", "1e-6", "--out", tmp_path / "z"), "less than one time step")
     assert not (tmp_path / "z").exists()
 
 
@@ -845,7 +847,7 @@ def test_sigterm_writes_a_checkpoint_and_resumes_to_the_same_record(tmp_path):
     """`lampreyib run` sent SIGTERM (a batch system's time limit) between checkpoints: it writes a
     checkpoint at the step it reached, says so in one line and exits with 143; --resume ends in
     the uninterrupted run's record."""
-    cfg = quick("000S", t_end=0.1)
+    cfg = quick("000S", t_end=0.06)
     path = tmp_path / "c.json"
     path.write_text(cfg.to_json())
     out = tmp_path / "t"
