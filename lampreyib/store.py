@@ -303,9 +303,10 @@ def read_failure(run_dir):
 
 def failure_text(rec):
     """One line about a recorded failure (:func:`read_failure`)."""
-    t = rec.get("t")
-    at = f" at t = {t:.4f} s" if isinstance(t, (int, float)) and not isinstance(t, bool) else ""
-    return f"blew up{at}: {rec.get('error', '?')}"
+    t, err = rec.get("t"), str(rec.get("error", "?"))
+    known = isinstance(t, (int, float)) and not isinstance(t, bool)
+    at = f" at t = {t:.6g} s" if known and "t = " not in err else ""   # a blow-up's message names its time
+    return f"blew up{at}: {err}"
 
 
 class Run:

@@ -370,15 +370,17 @@ def test_blow_up_is_recorded_with_its_cause(tmp_path, capsys):
     assert rec["nstep"] == 30 and "CFL number" in rec["error"] and rec["checkpoint_t"] == pytest.approx(28 * 2e-3)
     sim.load_checkpoint(out / store.CHECKPOINT_FILE)          # the last good checkpoint is kept
     assert sim.dir_state(out) == "failed" and sw.case_state(out.parent, "000S") == "failed"
-    with pytest.raises(LampreyError, match="blew up at t = 0.0600 s.*CFL number.*--restart"):
+    with pytest.raises(LampreyError, match="blew up: blow-up at t = 0.06 s \\(step 30\\): CFL number.*--restart"):
         runner(out, resume=True)
     with pytest.raises(LampreyError, match="blew up.*--restart"):
         runner(out)
     from lampreyib.analysis import analyze
 
-    with pytest.raises(LampreyError, match="the run blew up at t = 0.0600 s: .*CFL number"):
+    with pytest.raises(LampreyError, match="the run blew up: blow-up at t = 0.06 s .*CFL number"):
         analyze(out)
     assert store.Run(out).failure["nstep"] == 30        # the output before the blow-up stays readable
+    assert store.failure_text({"error": "the structure forces are not finite", "t": 0.5}) == \
+        "blew up at t = 0.5 s: the structure forces are not finite"
     # sweep --status says so, with the cause, not "unfinished"
     from types import SimpleNamespace
 
