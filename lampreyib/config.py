@@ -278,22 +278,25 @@ PROFILE_SPINE_BENDING_C = 0.01
 PROFILE_MAX_STRAIN = 0.9
 
 
-#: The profiles' body: the authors' thin body (lampreyib.body.THIN), named in every configuration
-#: they write. The runs stored before it have no width_profile in their configuration: their body
-#: is the wide one (``"wide"``), as their stored metadata (w_max, perimeter, mass) say.
-PROFILE_BODY = {"width_profile": "thin"}
+#: Each profile's body, named in every configuration it writes. The paper profile has the authors'
+#: thin body (lampreyib.body.THIN). The quick profile's grid (h = L/26) is coarser than that body is
+#: wide (0.6 of a cell): on it the thin body bends but carries no travelling wave to measure, so the
+#: quick profile keeps the wide body (``"wide"``), as a cheap swimmer for drawing every figure. The
+#: runs stored before the thin body have no width_profile in their configuration: their body is the
+#: wide one, as their stored metadata (w_max, perimeter, mass) say.
+PROFILE_BODY = {"paper": {"width_profile": "thin"}, "quick": {"width_profile": "wide"}}
 
 
 def profile(name: str, code: str = "VLWσ") -> SwimmerConfig:
     """The default configuration of a profile ('quick' or 'paper'): the dataclass defaults with
     the node-scale spine bending on (PROFILE_SPINE_BENDING_C) and the strain limit at
-    PROFILE_MAX_STRAIN; quick also has a coarse grid, a longer step and 3 s. Both name their body
-    (PROFILE_BODY), so that a configuration they write says which body it is."""
+    PROFILE_MAX_STRAIN; quick also has a coarse grid, a longer step, 3 s and the wide body. Both
+    name their body (PROFILE_BODY), so that a configuration they write says which body it is."""
     if name == "paper":
-        cfg = SwimmerConfig(code=code, profile="paper", t_end=10.0, body=dict(PROFILE_BODY),
+        cfg = SwimmerConfig(code=code, profile="paper", t_end=10.0, body=dict(PROFILE_BODY["paper"]),
                             numerics=NumericsConfig(max_strain=PROFILE_MAX_STRAIN, spine_bending_c=PROFILE_SPINE_BENDING_C))
     elif name == "quick":
-        cfg = SwimmerConfig(code=code, profile="quick", t_end=3.0, body=dict(PROFILE_BODY),
+        cfg = SwimmerConfig(code=code, profile="quick", t_end=3.0, body=dict(PROFILE_BODY["quick"]),
                             fluid=FluidConfig(nx=192),
                             numerics=NumericsConfig(dt=2.5e-4, max_strain=PROFILE_MAX_STRAIN,
                                                     spine_bending_c=PROFILE_SPINE_BENDING_C),

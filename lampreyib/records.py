@@ -49,9 +49,13 @@ def summary(run_dir, t0=1.0, width=0.5):
            "provenance": run.provenance if run.finished else None}
     t1 = float(np.floor(t_reached + 1e-9))
     if fail is None and run.finished and t1 - t0 >= 1.0 - 1e-9:
-        a = analyze(run_dir, t0=t0, t1=t1)
-        rec["analysis"] = {k: a[k] for k in ANALYSIS_KEYS if k in a}
-        rec["analysis"]["t0"], rec["analysis"]["t1"] = t0, t1
+        try:
+            a = analyze(run_dir, t0=t0, t1=t1)
+        except LampreyError as exc:   # e.g. no travelling wave to measure: said, not fatal
+            rec["analysis_error"] = str(exc)
+        else:
+            rec["analysis"] = {k: a[k] for k in ANALYSIS_KEYS if k in a}
+            rec["analysis"]["t0"], rec["analysis"]["t1"] = t0, t1
     return rec
 
 

@@ -155,9 +155,8 @@ def test_ensemble_perturbation_displaces_the_nodes_as_configured():
 def test_spine_bending_enters_the_forces_and_the_time_step_check():
     """numerics.spine_bending_c = c adds SpineBending's force to the swimmer's (the difference of
     the forces with and without it, at one state, is that force, to 1e-10 of the largest total
-    force), and the start-up stiff-link check includes its stiffness: a strong bending (c = 40,
-    the wide body's rigidity at c = 1 on this body 3.5 times thinner) lowers the limit on the
-    quick grid."""
+    force), and the start-up stiff-link check includes its stiffness: a strong bending (c = 1 on
+    the quick profile's wide body) lowers the limit on the quick grid."""
     from lampreyib.body import SpineBending
 
     cfg = small(t_end=0.3)
@@ -170,11 +169,11 @@ def test_spine_bending_enters_the_forces_and_the_time_step_check():
     state = sw.state_dict()
     F0 = sw._forces(sw.t, X, V).copy()
     cfg_b = small(t_end=0.3)
-    cfg_b.numerics.spine_bending_c = 40.0
+    cfg_b.numerics.spine_bending_c = 1.0
     sb = Swimmer(cfg_b)
     sb.load_state(state)
     F1 = sb._forces(sb.t, X, V).copy()
-    Fb = SpineBending(sw.body, 40.0).add_forces(X, np.zeros_like(X))
+    Fb = SpineBending(sw.body, 1.0).add_forces(X, np.zeros_like(X))
     np.testing.assert_allclose(F1 - F0, Fb, rtol=0, atol=1e-10 * np.abs(F0).max())
     assert np.abs(Fb).max() > 1e3 * 1e-10 * np.abs(F0).max()
     assert sb.dt_limit < 0.9 * sw.dt_limit
