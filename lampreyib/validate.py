@@ -415,6 +415,24 @@ def _stable(make, dt, steps):
     return True
 
 
+def _bisect_dt(stable, dtc, bracket, fallback, grow, iterations):
+    """(lo, hi): the largest stable dt bisected between lo = bracket[0]·dtc (or fallback·dtc
+    where that is not stable) and hi = bracket[1]·dtc (multiplied by ``grow`` while stable),
+    ``iterations`` times; ``stable(dt)`` says whether a trial at dt stayed stable."""
+    lo, hi = bracket[0] * dtc, bracket[1] * dtc
+    if not stable(lo):
+        lo = fallback * dtc
+    while stable(hi):
+        hi *= grow
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        if stable(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
 def stability_case(size="full"):
     """Bisect the largest stable dt for the stiff membrane, compare with the ARPACK estimate."""
     from .ibsolver import IBIntegrator, safe_dt, stiffness_dt_limit
@@ -431,17 +449,7 @@ def stability_case(size="full"):
             return IBIntegrator(fl, s, max_cfl=1.0)
 
         steps = 400
-        lo, hi = 0.5 * dtc, 2.0 * dtc
-        if not _stable(make, lo, steps):
-            lo = 0.1 * dtc
-        while _stable(make, hi, steps):
-            hi *= 2.0
-        for _ in range(7 if size == "small" else 9):
-            mid = 0.5 * (lo + hi)
-            if _stable(make, mid, steps):
-                lo = mid
-            else:
-                hi = mid
+        lo, hi = _bisect_dt(lambda dt: _stable(make, dt, steps), dtc, (0.5, 2.0), 0.1, 2.0, 7 if size == "small" else 9)
         rows.append({"n": n, "h": 1.0 / n, "points": s.n_nodes, "dt_limit_estimate": dtc, "lambda_max": lam,
                      "dt_measured_stable": lo, "dt_measured_unstable": hi,
                      "measured_over_estimate": 0.5 * (lo + hi) / dtc,
@@ -450,11 +458,6 @@ def stability_case(size="full"):
             "ratio_measured_over_estimate": [r["measured_over_estimate"] for r in rows],
             "config": {"structure": "ellipse membrane, zero-rest-length links, sigma = 10", "rho": 1.0,
                        "mu": 0.01, "criterion": "no LampreyError within 400 steps", "safe_dt_safety": 0.8}}
-
-
-# ----------------------------------------------------------------------------------------
-# CLI
-# ----------------------------------------------------------------------------------------
 
 
 def _swimmer_stable(cfg, dt, steps):
@@ -495,17 +498,8 @@ def body_stability_case(size="full"):
         cfg.numerics.dt = 1e-7
         dtc = Swimmer(cfg).dt_limit
         steps = 300
-        lo, hi = 0.8 * dtc, 1.25 * dtc
-        if not _swimmer_stable(cfg, lo, steps):
-            lo = 0.3 * dtc
-        while _swimmer_stable(cfg, hi, steps):
-            hi *= 1.5
-        for _ in range(5 if size == "small" else 6):
-            mid = 0.5 * (lo + hi)
-            if _swimmer_stable(cfg, mid, steps):
-                lo = mid
-            else:
-                hi = mid
+        lo, hi = _bisect_dt(lambda dt: _swimmer_stable(cfg, dt, steps), dtc, (0.8, 1.25), 0.3, 1.5,
+                            5 if size == "small" else 6)
         rows.append({"width_profile": width, "nx": nx, "h_L": cfg.fluid.Lx_L / nx, "dt_limit_estimate": dtc,
                      "dt_measured_stable": lo, "dt_measured_unstable": hi,
                      "measured_over_estimate": 0.5 * (lo + hi) / dtc, "steps_per_trial": steps})
@@ -514,6 +508,12 @@ def body_stability_case(size="full"):
             "config": {"body": "the passive body (activation.Fmax = 1e-9 dyn/cm), spine_bending_c of the profiles, "
                                "no link damping, nodes displaced by 1e-3 h (seed 1)",
                        "criterion": "no LampreyError within 300 steps"}}
+
+
+
+# ----------------------------------------------------------------------------------------
+# CLI
+# ----------------------------------------------------------------------------------------
 
 
 def run_case(case, size="full", out=None, log=None, cells_per_d=None, height=None, cfl=None):
