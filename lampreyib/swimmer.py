@@ -122,7 +122,6 @@ class Swimmer:
         self.bending = SpineBending(b, c_sb) if c_sb > 0 else None
         if 0 < self.tau_v < self.dt:
             raise LampreyError(f"numerics.muscle_rate_filter_s = {self.tau_v:g} s must be 0 or at least dt = {self.dt:g} s")
-        fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu, kappa=fc.kappa, fft=fc.fft)
         sig_f = float(config.numerics.filament_smooth_h)
         if not (sig_f >= 0 and np.isfinite(sig_f)):
             raise LampreyError(f"numerics.filament_smooth_h = {sig_f!r} must be ≥ 0 and finite")
@@ -136,24 +135,7 @@ class Swimmer:
             self.node_filter = WidthCoupling(*cross_section_pairs(b), cw)
         self.scheme = config.numerics.scheme
         implicit = self.scheme == "implicit"
-        if implicit:
-            from types import SimpleNamespace
-
-            self._bendK = None if self.bending is None else self.bending.stiffness_matrix()
-            self._blocks = None
-            #: the muscle tension applied may differ from the kernel's at the step's final length and
-            #: rate by this fraction of Fmax before the step is linearised again there (lampreyib.implicit)
-            self._refine_tol = 1e-3
-            lin = SimpleNamespace(linearize=self._linearize, commit=self._commit, refine=self._refine, free=True)
-        self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
-                               max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain,
-                               node_filter=self.node_filter, scheme=self.scheme,
-                               linearization=lin if implicit else None)
-        #: (implicit) the largest difference between the muscle tension applied (linear in the
-        #: step's rate and length change) and the muscle kernel's at the final rate and length, over
-        #: the muscles and the run so far, relative to Fmax: nonzero only where a muscle's
-        #: force-velocity or force-length factor passed a kink or a clip within a step
-        self.muscle_linearization_error = 0.0
+        # the stiff-link check before the fluid's FFT plans are made (minutes on a large grid)
         if check_dt:
             # the links' explicit damping (numerics.link_damping_s) lowers the limit: damped_dt_limit
             dt_c, _ = stiffness_dt_limit(self.grid, s, X, rho=fc.rho, kind=fc.kernel,
@@ -168,6 +150,25 @@ class Swimmer:
                     f"{0.8 * self.dt_limit:.3g} s")
         else:
             self.dt_limit = None
+        if implicit:
+            from types import SimpleNamespace
+
+            self._bendK = None if self.bending is None else self.bending.stiffness_matrix()
+            self._blocks = None
+            #: the muscle tension applied may differ from the kernel's at the step's final length and
+            #: rate by this fraction of Fmax before the step is linearised again there (lampreyib.implicit)
+            self._refine_tol = 1e-3
+            lin = SimpleNamespace(linearize=self._linearize, commit=self._commit, refine=self._refine, free=True)
+        fluid = FluidSolver(self.grid, rho=fc.rho, mu=fc.mu, kappa=fc.kappa, fft=fc.fft)
+        self.ib = IBIntegrator(fluid, s, X=X, kind=fc.kernel, force_fn=self._forces,
+                               max_cfl=config.numerics.max_cfl, max_strain=config.numerics.max_strain,
+                               node_filter=self.node_filter, scheme=self.scheme,
+                               linearization=lin if implicit else None)
+        #: (implicit) the largest difference between the muscle tension applied (linear in the
+        #: step's rate and length change) and the muscle kernel's at the final rate and length, over
+        #: the muscles and the run so far, relative to Fmax: nonzero only where a muscle's
+        #: force-velocity or force-length factor passed a kink or a clip within a step
+        self.muscle_linearization_error = 0.0
         n = self.muscle_links.size
         self._Lm = np.zeros(n)
         self._Vm = np.zeros(n)

@@ -1001,3 +1001,20 @@ def test_dask_sweep_survives_a_worker_killed_mid_case(tmp_path):
     assert res[0]["status"] == "resumed and finished", res
     sim.Runner(Swimmer(cfg), cfg.to_dict(), tmp_path / "ref", cfg.t_end, 40, progress=False).run()
     same_record(tmp_path / "ref", out / "000S")
+
+
+def test_time_step_refused_before_the_fluid_is_planned(monkeypatch):
+    """An unstable dt is refused by the stiff-link check before the fluid solver (and its FFT
+    plans, minutes on a large grid) is made: FluidSolver is never constructed."""
+    from lampreyib import swimmer as S
+    from lampreyib.config import profile
+    from lampreyib.errors import LampreyError
+
+    def boom(*a, **k):
+        raise AssertionError("the fluid solver was built before the time-step check")
+
+    monkeypatch.setattr(S, "FluidSolver", boom)
+    cfg = profile("quick", "VLWσ")
+    cfg.numerics.dt = 0.01
+    with pytest.raises(LampreyError, match="unstable configuration"):
+        S.Swimmer(cfg)
