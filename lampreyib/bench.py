@@ -1,9 +1,10 @@
 """`lampreyib bench muscle|fluid|swimmer`: measured timings and ratios (never asserted in tests)."""
-import json
 import platform
 import time
 
 import numpy as np
+
+from .run_cli import dumps
 
 
 def add_arguments(p):
@@ -117,9 +118,9 @@ def main(args):
                              if args.target == "swimmer" and v is not None)
                    + (" --compare" if args.target == "swimmer" and args.compare else ""))
         with open(args.out, "w") as fh:
-            json.dump(rec, fh, indent=1)
+            fh.write(dumps(rec, indent=1))
     if args.json:
-        print(json.dumps(res, indent=1))
+        print(dumps(res, indent=1))
     else:
         for k, v in res.items():
             print(f"{k}: {v}")

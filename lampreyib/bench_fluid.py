@@ -28,7 +28,6 @@ numpy_step_ms            the same step with the NumPy reference kernels (fluid, 
 scaling                  step_ms at three grid sizes (the domain fixed, h halved / doubled), with the
                          default backend
 """
-import json
 import os
 import time
 
@@ -36,6 +35,7 @@ import numpy as np
 
 from .fluid import FluidSolver, Grid, default_fft, fft_floor, fftw_available
 from .ibsolver import IBIntegrator
+from .run_cli import dumps
 
 BODY_L = 4.0 * np.pi
 
@@ -179,4 +179,4 @@ def run(sizes=True, n=100):
 
 
 if __name__ == "__main__":  # pragma: no cover
-    print(json.dumps(run(), indent=1))
+    print(dumps(run(), indent=1))

@@ -1,11 +1,11 @@
 """`lampreyib muscle …`: Fig. 4 against the measured work loops, the fit, the energetics."""
-import json
 import sys
 
 import numpy as np
 
 from . import muscle as m
 from .errors import LampreyError
+from .run_cli import dumps
 
 
 def add_arguments(p):
@@ -82,7 +82,7 @@ def main(args):
             fig.savefig(args.out, dpi=120)
             plt.close(fig)
         if args.json:
-            print(json.dumps(tab, indent=1))
+            print(dumps(tab, indent=1))
             return 0
         if note:
             print(note)
@@ -115,7 +115,7 @@ def main(args):
                            "wall_s": r.wall_s, "success": r.success} for r in results],
                "summary": summary}
         if args.json:
-            print(json.dumps(out, indent=1))
+            print(dumps(out, indent=1))
             return 0
         rows = [[n, f"{getattr(m.TABLE1, n):.4g}", f"{best.values[n]:.4g}",
                  f"{summary['rel_spread'][n]:.2e}"] for n in m.FIT_NAMES]
@@ -131,7 +131,7 @@ def main(args):
             raise LampreyError("--omega values must be >= 0")
         en = m.energetics(code=args.code, params=p, dt=args.dt, omegas=args.omega)
         if args.json:
-            print(json.dumps(en, indent=1))
+            print(dumps(en, indent=1))
             return 0
         hdr = ["phase", "W+", "W-", "net"] + [f"cost ω={o:g}" for o in args.omega]
         rows = [[f"{ph:.1f}", f"{en['W_pos'][i]:.2f}", f"{en['W_neg'][i]:.2f}", f"{en['W_net'][i]:.2f}"]

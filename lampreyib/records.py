@@ -11,12 +11,12 @@ seconds"), and ``lampreyib analyze``'s numbers over [t0, the last whole second r
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 import numpy as np
 
 from .errors import LampreyError
+from .run_cli import dumps
 
 #: analyze's numbers kept in a record
 ANALYSIS_KEYS = ("U_Ls", "A_L", "St", "Re", "wavelength_L", "wave_speed_Ls", "phase_lag", "CoT", "CP", "P_erg_s",
@@ -79,7 +79,7 @@ def main(argv=None):
         raise SystemExit(f"lampreyib.records: {exc}") from None
     doc = {"runs": recs, "provenance": provenance({"runs": a.runs, "t0": a.t0}, 0.0)}
     with open(a.out, "w") as f:
-        json.dump(doc, f, indent=1, ensure_ascii=False, allow_nan=False)
+        f.write(dumps(doc, indent=1))
     return 0
 
 

@@ -27,6 +27,7 @@ import time
 import numpy as np
 
 from .errors import LampreyError
+from .run_cli import dumps
 from .fluid import FluidSolver, Grid, default_fft, fringe_force, taylor_green
 
 CASES = ("taylor-green", "membrane", "cylinder", "stability", "body-stability")
@@ -575,11 +576,11 @@ def main(args):
             np.savez_compressed(os.path.splitext(args.out)[0] + ".npz",
                                 **{k.lstrip("_"): np.asarray(v) for k, v in extra.items()})
         with open(args.out, "w") as f:
-            json.dump(_jsonable(res), f, indent=1)
+            f.write(dumps(_jsonable(res), indent=1))
     if args.json:
         summary = {k: res[k] for k in SUMMARY_KEYS[args.case] if k in res}
         summary.update({"case": args.case, "size": args.size})
-        print(json.dumps(summary))
+        print(dumps(summary))
     else:
         for k in SUMMARY_KEYS[args.case]:
             if k in res:

@@ -68,3 +68,17 @@ def test_summary_of_a_finished_and_of_a_blown_up_run(tmp_path):
     (d,) = [p for p in (tmp_path / "bad").iterdir() if p.is_dir()]
     s = records.summary(d, width=0.1)
     assert s["failure"] is not None and s["blew_up"] and not s["finished"]
+
+
+def test_records_write_valid_json_where_a_number_is_not_finite(tmp_path, monkeypatch):
+    """A record holding NaN or inf (a run that did not move has St = inf) is written as JSON
+    null, not as the NaN and Infinity tokens that JSON does not have."""
+    monkeypatch.setattr(records, "summary", lambda d, t0=1.0: {"dir": d, "St": float("inf"), "U": float("nan")})
+    out = tmp_path / "r.json"
+    assert records.main([str(out), str(tmp_path)]) == 0
+
+    def no_constants(name):
+        raise AssertionError(f"{name} in the JSON")
+
+    doc = json.loads(out.read_text(), parse_constant=no_constants)
+    assert doc["runs"][0]["St"] is None and doc["runs"][0]["U"] is None
