@@ -94,6 +94,9 @@ def main(args):
         res = bench_muscle(args.repeat, args.fit)
     elif args.target == "swimmer":
         from . import bench_swimmer
+        from .codes import parse_code
+
+        args.code = parse_code(args.code).name   # an unknown code: the one-line error of run
 
         if args.scheme or args.compare or args.nx:
             schemes = ("explicit", "implicit") if args.compare else (args.scheme or "explicit",)
@@ -102,7 +105,7 @@ def main(args):
             if not args.compare:
                 res = dict(res[schemes[0]], notes=res["notes"])
         else:
-            res = bench_swimmer.run(args.profile, steps=args.steps)
+            res = bench_swimmer.run(args.profile, args.code, steps=args.steps)
     else:
         from . import bench_fluid
 

@@ -677,6 +677,7 @@ BAD_INPUTS = [
                                          "--out", t / "o"], "GB of memory"),
     ("bench --repeat 0", lambda t: ["bench", "muscle", "--repeat", "0"], "--repeat 0: expected an integer ≥ 1"),
     ("bench --steps 0", lambda t: ["bench", "swimmer", "--steps", "0"], "--steps 0"),
+    ("bench --code unknown", lambda t: ["bench", "swimmer", "--code", "XX"], "unknown swimmer code 'XX'"),
     ("bench --dt-factor nan", lambda t: ["bench", "swimmer", "--dt-factor", "nan"], "--dt-factor nan"),
     ("bench --rate-filter negative", lambda t: ["bench", "swimmer", "--rate-filter", "-1"], "--rate-filter -1.0"),
     ("validate --cfl nan", lambda t: ["validate", "cylinder", "--size", "small", "--cfl", "nan"], "--cfl nan"),
