@@ -135,7 +135,7 @@ WIDTH_PROFILES = {"thin": THIN, "wide": KK2006}
 
 #: the calibrated lateral constants (c_lat, lat_exponent) of each named profile with the other
 #: defaults of :class:`BodyConfig` (:func:`calibrate`; the Body chapter prints its EI errors):
-#: thin 0.4302, 0.2759 (median |EI error| 1.7 % over the active body outside the floor);
+#: thin 0.4302, 0.2759 (median |EI error| 1.8 % over the active body outside the floor);
 #: wide 0.4684, 0.4906 (0.8 %)
 LATERAL_CONSTANTS = {"thin": (0.4302, 0.2759), "wide": (0.4684, 0.4906)}
 
@@ -739,7 +739,8 @@ def calibrate(config: BodyConfig | None = None, tol=1e-4, maxiter=8):
     ``tol``. Returns the calibrated BodyConfig; its errors are ``ei_errors(build_body(cfg))``.
     """
     cfg = BodyConfig() if config is None else config
-    x = np.array([math.log(cfg.lateral_constants()[0]), cfg.lateral_constants()[1]])
+    c_lat0, lat_exp0 = cfg.lateral_constants()
+    x = np.array([math.log(c_lat0), lat_exp0])
 
     def cfg_of(v):
         return cfg.replace(c_lat=float(math.exp(v[0])), lat_exponent=float(v[1]))
