@@ -181,6 +181,18 @@ class Swimmer:
         self.W_neg_mrate = np.zeros(n)
 
     # -- the physics of one step ---------------------------------------------------------
+    def _add_work(self):
+        """Add this step's work −F·dL/dt·Δt of every segment to its cumulative positive and
+        negative parts, split at the step's link rate (``dLdt``) and at the rate the muscles see
+        (``_Vm``), with the step's muscle force (``force``)."""
+        fdt = self.force * self.dt
+        p = -fdt * self.dLdt
+        self.W_pos += np.maximum(p, 0.0)
+        self.W_neg += np.minimum(p, 0.0)
+        p = -fdt * (self._Vm * self.L0)
+        self.W_pos_mrate += np.maximum(p, 0.0)
+        self.W_neg_mrate += np.minimum(p, 0.0)
+
     def _forces(self, t, X, V):
         d = self.drive
         self._Lm, V_rel = d.inputs(X, V)
@@ -200,13 +212,7 @@ class Swimmer:
         # cancels in the net work but adds to both parts; the split at the rate the muscles see
         # (smoothed along the side and low-passed) leaves it out, but the filter's delay moves
         # its net work. Both are recorded; the analysis uses the first (its net work is exact).
-        fdt = self.force * self.dt
-        p = -fdt * self.dLdt
-        self.W_pos += np.maximum(p, 0.0)
-        self.W_neg += np.minimum(p, 0.0)
-        p = -fdt * (self._Vm * self.L0)
-        self.W_pos_mrate += np.maximum(p, 0.0)
-        self.W_neg_mrate += np.minimum(p, 0.0)
+        self._add_work()
         T = d.link_tension(Pc)
         if self.beta > 0:
             T = T + self._cK * self.ib.structure.link_rates(X, V)
@@ -435,13 +441,7 @@ class Swimmer:
             self.muscle_linearization_error = max(self.muscle_linearization_error, err)
         self.force[:] = T_lin
         np.multiply(V_rel_f, self.L0, out=self.dLdt)
-        fdt = self.force * self.dt
-        p = -fdt * self.dLdt
-        self.W_pos += np.maximum(p, 0.0)
-        self.W_neg += np.minimum(p, 0.0)
-        p = -fdt * (self._Vm * self.L0)
-        self.W_pos_mrate += np.maximum(p, 0.0)
-        self.W_neg_mrate += np.minimum(p, 0.0)
+        self._add_work()
 
     def step(self):
         self.ib.step(self.dt)
